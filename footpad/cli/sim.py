@@ -1,0 +1,15 @@
+"""``footpad sim ...``: device-side emulators (virtual firmware, Net F/T box)."""
+
+from __future__ import annotations
+
+import typer
+
+from . import sim_firmware, sim_netft
+
+sim_app = typer.Typer(help="Run device emulators: virtual STM32 firmware, emulated Net F/T box.", no_args_is_help=True)
+sim_firmware.register(sim_app)
+sim_netft.register(sim_app)
+
+
+def register(app: typer.Typer) -> None:
+    app.add_typer(sim_app, name="sim")

@@ -1,0 +1,55 @@
+"""The footpad exception hierarchy.
+
+Every error footpad raises on purpose is a :class:`FootpadError`, so a lab
+script can catch one class.  Messages say what is wrong and what is accepted.
+"""
+
+from __future__ import annotations
+
+
+class FootpadError(Exception):
+    """Base class of every error footpad raises on purpose."""
+
+
+class SpecError(FootpadError, ValueError):
+    """A :class:`~footpad.spec.PlatformSpec` (or its TOML file) is invalid."""
+
+
+class URLError(FootpadError, ValueError):
+    """A platform URL is malformed, has an unknown scheme or a bad parameter."""
+
+
+class CommandError(FootpadError, ValueError):
+    """A command was refused before anything was applied (NaN, shape, passive joint...)."""
+
+
+class StateError(FootpadError, RuntimeError):
+    """The operation is not allowed in the platform's current lifecycle state."""
+
+
+class NotHomedError(StateError):
+    """Effort or enabling was requested before the platform was homed."""
+
+
+class FaultError(StateError):
+    """The platform is faulted; call ``clear_faults()`` after removing the cause."""
+
+
+class LinkError(FootpadError, IOError):
+    """The link to the device failed (unplugged, timed out, protocol violation)."""
+
+
+class ProtocolError(LinkError):
+    """The device spoke something other than the expected protocol."""
+
+
+class ChecksumMismatchError(ProtocolError):
+    """A message definition's md5 differs from what the device advertises."""
+
+
+class HomingError(FootpadError, RuntimeError):
+    """Homing or centering did not complete (timeout, switch not found, fault)."""
+
+
+class DeviceError(FootpadError, RuntimeError):
+    """A device reported a fault (amplifier not ready, sensor status word...)."""

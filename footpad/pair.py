@@ -1,0 +1,94 @@
+"""Two platforms used together (left foot, right foot)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from numpy.typing import ArrayLike
+
+from .platform import Platform
+from .state import PlatformState
+
+
+@dataclass
+class PairState:
+    """Both feet sampled together: ``left`` and ``right`` states and the
+    spread ``skew`` [s] between their time stamps."""
+
+    left: PlatformState
+    right: PlatformState
+
+    @property
+    def skew(self) -> float:
+        return abs(self.left.t - self.right.t)
+
+
+class PlatformPair:
+    """A left and a right :class:`Platform`, read, commanded, stepped and
+    closed together.  The two share nothing but this object."""
+
+    def __init__(self, left: Platform, right: Platform) -> None:
+        self.left = left
+        self.right = right
+
+    def __iter__(self):  # type: ignore[no-untyped-def]
+        return iter((self.left, self.right))
+
+    def read(self) -> PairState:
+        """Read both platforms back to back (left first)."""
+        return PairState(left=self.left.read(), right=self.right.read())
+
+    def command_effort(self, left: ArrayLike, right: ArrayLike) -> None:
+        self.left.command_effort(left)
+        self.right.command_effort(right)
+
+    def command_force(self, left: ArrayLike, right: ArrayLike, **kw: Any) -> None:
+        self.left.command_force(left, **kw)
+        self.right.command_force(right, **kw)
+
+    def enable(self) -> None:
+        self.left.enable()
+        self.right.enable()
+
+    def disable(self) -> None:
+        self.left.disable()
+        self.right.disable()
+
+    def home(self, **kw: Any) -> tuple[Any, Any]:
+        return self.left.home(**kw), self.right.home(**kw)
+
+    def center(self, **kw: Any) -> tuple[Any, Any]:
+        return self.left.center(**kw), self.right.center(**kw)
+
+    def step(self) -> None:
+        """Advance both by one control period (lockstep twins step together)."""
+        self.left.step()
+        if not (self.left.capabilities.lockstep is False and self.right.capabilities.lockstep is False):
+            self.right.step()
+
+    def close(self) -> None:
+        """Close both (zero effort on each), even if one fails."""
+        try:
+            self.left.close()
+        finally:
+            self.right.close()
+
+    def __enter__(self) -> "PlatformPair":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+def open_pair(left_url: str, right_url: str, **options: Any) -> PlatformPair:
+    """Open a left and a right platform (same options for both)."""
+    from .registry import open_platform
+
+    left = open_platform(left_url, **options)
+    try:
+        right = open_platform(right_url, **options)
+    except BaseException:
+        left.close()
+        raise
+    return PlatformPair(left, right)
