@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import CommandError
-from .spec import N_JOINTS, PlatformSpec
+from .spec import N_JOINTS, Geometry, PlatformSpec
 
 FRAME_NAMES: tuple[str, ...] = ("0", "1", "2", "2*", "3", "4", "4*", "5", "6", "7")
 """Names of the frames returned by :func:`dh_frames`, in order."""
@@ -139,22 +139,76 @@ def tip_position(q: ArrayLike, spec: PlatformSpec | None = None) -> NDArray[np.f
         sf, cf = math.sin(ph), math.cos(ph)
         sp, cp = math.sin(ps), math.cos(ps)
         return np.array(_eq4(g.a2s, g.a3, g.d5, g.a6, d1, d2, st, ct, sf, cf, sp, cp))
-    d1, d2, th, ph, ps = qv.T
-    st, ct = np.sin(th), np.cos(th)
-    sf, cf = np.sin(ph), np.cos(ph)
-    sp, cp = np.sin(ps), np.cos(ps)
-    out = np.empty((qv.shape[0], 3))
-    spcf = sp * cf
-    cpst = cp * st
-    # x = d2 + (d5 + a3) s_phi - a6 s_psi c_phi
-    np.multiply(sf, g.d5 + g.a3, out=out[:, 0])
-    out[:, 0] += d2
-    out[:, 0] -= g.a6 * spcf
-    # y = d1 + d5 c_phi s_theta + a6 (c_theta c_psi + s_psi s_theta s_phi) + a3 s_theta (c_phi - 1)
-    spsf = sp * sf
-    out[:, 1] = d1 + (g.d5 + g.a3) * cf * st + g.a6 * (ct * cp + spsf * st) - g.a3 * st
-    # z = a2* - a6 (c_psi s_theta - c_theta s_phi s_psi) - a3 c_theta + (d5 + a3) c_theta c_phi
-    out[:, 2] = g.a2s - g.a6 * (cpst - ct * spsf) + ct * ((g.d5 + g.a3) * cf - g.a3)
+    if qv.shape[0] == 0:
+        return np.empty((0, 3))
+    return _tip_position_many(qv, g)
+
+
+_CHUNK = 16384  # rows per block of the vectorised closed form (temporaries stay in cache)
+
+
+def _tip_position_many(qv: NDArray[np.float64], g: Geometry) -> NDArray[np.float64]:
+    """Eq. (4) for (N, 5) rows, blockwise with preallocated buffers.
+
+    sin and cos come from one ``tan`` of the half angle (``t = tan(a/2)``,
+    ``s = 2t/(1+t^2)``, ``c = (1-t^2)/(1+t^2)``): numpy's SIMD ``tan`` is
+    several times faster than ``sin`` + ``cos`` and the identities agree with
+    ``math.sin``/``math.cos`` to a few 1e-16 (property-tested)."""
+    n = qv.shape[0]
+    out = np.empty((n, 3))
+    m = min(_CHUNK, n)
+    qt = np.empty((5, m))
+    s = np.empty((3, m))
+    c = np.empty((3, m))
+    res = np.empty((3, m))
+    tmp = np.empty(m)
+    k5 = g.d5 + g.a3
+    a6, a3, a2s = g.a6, g.a3, g.a2s
+    mul, add, sub = np.multiply, np.add, np.subtract
+    for i in range(0, n, _CHUNK):
+        j = min(i + _CHUNK, n)
+        if j - i != m:
+            m = j - i
+            qt, s, c, res, tmp = qt[:, :m], s[:, :m], c[:, :m], res[:, :m], tmp[:m]
+        qt[...] = qv[i:j].T
+        mul(qt[2:], 0.5, out=s)
+        np.tan(s, out=s)  # s = t
+        mul(s, s, out=c)  # c = t^2
+        add(c, 1.0, out=res)
+        np.divide(1.0, res, out=res)  # res = 1 / (1 + t^2)
+        mul(s, res, out=s)
+        mul(s, 2.0, out=s)  # s = sin
+        sub(1.0, c, out=c)
+        mul(c, res, out=c)  # c = cos
+        st, sf, sp = s
+        ct, cf, cp = c
+        x, y, z = res
+        # x = d2 + (d5 + a3) sf - a6 sp cf
+        mul(sf, k5, out=x)
+        add(x, qt[1], out=x)
+        mul(sp, cf, out=tmp)
+        mul(tmp, a6, out=tmp)
+        sub(x, tmp, out=x)
+        mul(sp, sf, out=sf)  # sf := sp sf
+        mul(cf, k5, out=cf)
+        sub(cf, a3, out=cf)  # cf := (d5 + a3) cf - a3
+        # y = d1 + st ((d5 + a3) cf - a3) + a6 (ct cp + sp sf st)
+        mul(ct, cp, out=y)
+        mul(sf, st, out=tmp)
+        add(y, tmp, out=y)
+        mul(y, a6, out=y)
+        mul(st, cf, out=tmp)
+        add(y, tmp, out=y)
+        add(y, qt[0], out=y)
+        # z = a2* + ct ((d5 + a3) cf - a3) - a6 (cp st - ct sp sf)
+        mul(cp, st, out=z)
+        mul(ct, sf, out=tmp)
+        sub(z, tmp, out=z)
+        mul(z, -a6, out=z)
+        mul(ct, cf, out=tmp)
+        add(z, tmp, out=z)
+        add(z, a2s, out=z)
+        out[i:j] = res.T
     return out
 
 
@@ -259,3 +313,21 @@ def within_limits(q: ArrayLike, spec: PlatformSpec | None = None) -> NDArray[np.
     qv = _as_q(q)
     ok = np.all((qv >= np.asarray(sp.lower)) & (qv <= np.asarray(sp.upper)), axis=-1)
     return bool(ok) if qv.ndim == 1 else ok
+
+
+_WORKSPACE_NAMES = frozenset(
+    {
+        "PAPER_VOLUME", "WorkspaceGrid", "WorkspaceLevel", "WorkspaceReport", "stroke_rectangle",
+        "tip_resolution_worst", "workspace_grid", "workspace_report", "workspace_volume", "xy_range",
+    }
+)
+
+
+def __getattr__(name: str) -> object:
+    """Lazy re-export of the workspace analysis (:mod:`footpad.workspace`), which
+    imports this module: ``footpad.kinematics.workspace_volume`` etc."""
+    if name in _WORKSPACE_NAMES:
+        from . import workspace
+
+        return getattr(workspace, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,10 +1,338 @@
-"""Safety supervisor (placeholder until the safety issue lands: returns the
-platform unchanged).  The real module provides ``supervise(platform, config)``."""
+"""The safety supervisor wrapping every :class:`~footpad.platform.Platform`.
+
+``footpad.open(url)`` returns ``supervise(backend)``: a :class:`SupervisedPlatform`
+that behaves like the backend (same methods; backend-specific attributes such
+as ``.twin`` pass through) but sends every effort through a
+:class:`~footpad.safety_core.Supervisor`:
+
+* effort limits (peak, I^2 t thermal budget down to the continuous rating),
+* virtual walls inside the hard stops (push inward, never outward),
+* velocity threshold -> latched VELOCITY fault + brake (damping),
+* command watchdog and stale-telemetry detection -> latched fault, effort zero,
+* effort refused before homing, software / hardware e-stop latching,
+* a ramp after every (re-)enable: no jump.
+
+The watchdog does not depend on the user's loop: the supervisor registers a
+cycle hook on the backend (``add_cycle_hook``), so a lockstep twin checks it
+every ``step()`` and a firmware link on every telemetry frame.  Latched
+faults are mirrored into the backend with ``raise_fault`` (its mode becomes
+``FAULTED``) and need :meth:`SupervisedPlatform.clear_faults`.
+
+``PlatformState.effort_requested`` is the user's request, ``effort`` what is
+applied, ``limits_active`` what shaped it (``"peak:d2"``, ``"thermal:d2"``,
+``"wall:d1"``, ``"ramp"``, ``"brake"``, ...).
+"""
 
 from __future__ import annotations
 
-from typing import Any
+import threading
+from typing import Any, Mapping
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import CommandError, FaultError, StateError
+from .platform import Platform, validate_vector
+from .safety_core import EFFORT_MODES, Decision, SafetyConfig, Supervisor, resolve_config
+from .spec import JOINT_NAMES, N_JOINTS
+from .state import Capabilities, DeviceReading, Fault, FaultCode, Mode, PlatformState
+
+__all__ = ["Decision", "SafetyConfig", "SupervisedPlatform", "Supervisor", "supervise"]
+
+_LIMIT_NAMES = ("velocity",)
 
 
-def supervise(platform: Any, config: Any = None) -> Any:
-    return platform
+class SupervisedPlatform(Platform):
+    """A platform whose every command passes the safety :class:`Supervisor`.
+
+    Construct with :func:`supervise`.  All :class:`Platform` methods work as
+    on the wrapped backend (``inner``); unknown attributes are looked up on
+    ``inner`` (``.twin``, ``.foot``, ``.request_device_state`` ...)."""
+
+    def __init__(self, inner: Platform, config: SafetyConfig | Mapping[str, Any] | str | None = None) -> None:
+        if isinstance(inner, SupervisedPlatform):
+            raise StateError("platform is already supervised")
+        self.inner = inner
+        cfg = resolve_config(config)
+        self.supervisor = Supervisor(inner.spec, cfg)
+        super().__init__(inner.spec, inner.url, period=inner.period)
+        self._guard = threading.RLock()
+        self._decision: Decision | None = None
+        self._state: PlatformState | None = None
+        self._user_request = np.zeros(N_JOINTS)
+        self._hook = self._on_cycle
+        inner.add_cycle_hook(self._hook)
+
+    # ------------------------------------------------------- pass-through
+
+    def __getattr__(self, name: str) -> Any:
+        # only called for names not found normally: backend-specific API
+        if name in ("inner", "supervisor"):
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
+    @property  # type: ignore[override]
+    def capabilities(self) -> Capabilities:  # type: ignore[override]
+        return self.inner.capabilities
+
+    @property
+    def mode(self) -> Mode:
+        return self.inner.mode
+
+    @property
+    def faults(self) -> tuple[Fault, ...]:
+        return self.inner.faults
+
+    @property
+    def dynamics(self) -> Any:
+        return self.inner.dynamics
+
+    @property
+    def last_state(self) -> PlatformState | None:
+        return self._last
+
+    @property
+    def config(self) -> SafetyConfig:
+        """The supervisor's configuration."""
+        return self.supervisor.config
+
+    @property
+    def decision(self) -> Decision | None:
+        """The supervisor's most recent decision (applied effort, limits, faults)."""
+        return self._decision
+
+    def clock(self) -> float:
+        return self.inner.clock()
+
+    def step(self) -> None:
+        """Advance one control period on the backend (the cycle hook runs the
+        supervisor's watchdog / wall / thermal checks)."""
+        self.inner.step()
+
+    # abstract hooks: the wrapper never uses the base's device path directly
+    def _read_device(self) -> DeviceReading:  # pragma: no cover - not used
+        return self.inner._read_device()
+
+    def _write_effort(self, tau: NDArray[np.float64]) -> NDArray[np.float64]:  # pragma: no cover - not used
+        return self.inner._write_effort(tau)
+
+    def _close_device(self) -> None:  # pragma: no cover - not used
+        self.inner.close()
+
+    def _set_axis_origin(self, axis: int, position: float) -> None:
+        self.inner.set_axis_origin(axis, position)
+
+    def set_axis_origin(self, axis: int, position: float) -> None:
+        self.inner.set_axis_origin(axis, position)
+
+    def request_device_state(self, state: str) -> None:
+        self.inner.request_device_state(state)
+
+    def add_cycle_hook(self, hook: Any) -> None:
+        self.inner.add_cycle_hook(hook)
+
+    def remove_cycle_hook(self, hook: Any) -> None:
+        self.inner.remove_cycle_hook(hook)
+
+    # ----------------------------------------------------------- lifecycle
+
+    def enable(self) -> None:
+        """Allow effort (needs homed joints and no latched fault); effort
+        ramps up over ``config.ramp_time``."""
+        with self._guard:
+            if self.supervisor.faults:
+                raise FaultError("cannot enable with latched faults: " + "; ".join(map(str, self.supervisor.faults)))
+            self.inner.enable()
+
+    def disable(self) -> None:
+        with self._guard:
+            self._user_request = np.zeros(N_JOINTS)
+            self.inner.disable()
+            self._reevaluate(command=True)
+
+    def begin_procedure(self, mode: Mode) -> None:
+        with self._guard:
+            if self.supervisor.faults:
+                raise FaultError("clear faults before homing: " + "; ".join(map(str, self.supervisor.faults)))
+            self._user_request = np.zeros(N_JOINTS)
+            self.inner.begin_procedure(mode)
+
+    def end_procedure(self, enable: bool = False) -> None:
+        with self._guard:
+            self._user_request = np.zeros(N_JOINTS)
+            self.supervisor.update(self.inner.clock(), self._fresh_state(), self._user_request)
+            self.inner.end_procedure(enable=enable)
+
+    def clear_faults(self) -> None:
+        """Clear the supervisor's and the backend's latched faults (back to
+        IDLE; ``enable()`` again, effort ramps back)."""
+        with self._guard:
+            self._user_request = np.zeros(N_JOINTS)
+            self.supervisor.clear_faults(self.inner.clock())
+            self.inner.clear_faults()
+
+    def estop(self, reason: str = "software e-stop") -> None:
+        """Latch an e-stop: exactly zero effort until :meth:`clear_faults`."""
+        with self._guard:
+            self.supervisor.estop(self.inner.clock(), reason)
+            self.inner.raise_fault(FaultCode.ESTOP, reason)
+
+    def raise_fault(self, code: FaultCode, cause: str, axis: int | None = None, latched: bool = True) -> None:
+        with self._guard:
+            if latched and not self.inner.closed:
+                self.supervisor.latch(code, cause, self.inner.clock(), axis)
+            self.inner.raise_fault(code, cause, axis=axis, latched=latched)
+
+    def close(self) -> None:
+        """Zero effort and close the backend (idempotent)."""
+        with self._guard:
+            try:
+                self.inner.remove_cycle_hook(self._hook)
+            finally:
+                self._mode = Mode.CLOSED
+                try:
+                    self.inner.close()
+                finally:
+                    self._finalizer.detach()
+
+    @property
+    def closed(self) -> bool:
+        return self.inner.closed
+
+    # ----------------------------------------------------------- read
+
+    def read(self) -> PlatformState:
+        """The backend's state with the supervisor's view added: the user's
+        ``effort_requested``, its ``limits_active`` and latched faults.  Also
+        runs the supervisor's checks (for backends whose hooks run rarely)."""
+        with self._guard:
+            state = self.inner.read()
+            self._state = state
+            decision = self._tick(state)
+            return self._annotate(state, decision)
+
+    def _annotate(self, state: PlatformState, decision: Decision | None) -> PlatformState:
+        state.effort_requested = self._user_request.copy()
+        if decision is not None:
+            extra = tuple(x for x in decision.limits if x not in state.limits_active)
+            if any(f.code is FaultCode.VELOCITY for f in decision.faults):
+                extra += tuple(x for x in _LIMIT_NAMES if x not in extra)
+            state.limits_active = tuple(state.limits_active) + extra
+        state.faults = self.inner.faults
+        state.mode = self.inner.mode
+        self._last = state
+        return state
+
+    def _fresh_state(self) -> PlatformState:
+        st = self._state if self._state is not None else self.inner.last_state
+        if st is None:
+            st = self.inner.read()
+            self._state = st
+        return st
+
+    # ----------------------------------------------------------- command
+
+    def command_effort(self, tau: ArrayLike) -> NDArray[np.float64]:
+        """Request joint efforts (5,) [N, Nm]; the supervisor decides what is
+        applied (returned).  NaN/inf/wrong shape/passive effort ->
+        :class:`CommandError`, nothing applied; effort outside an effort mode
+        -> :class:`StateError` (:class:`FaultError` when faulted)."""
+        arr = validate_vector(tau, N_JOINTS, "effort")
+        if np.any(arr[self._passive] != 0.0):
+            bad = [JOINT_NAMES[i] for i in np.flatnonzero(self._passive & (arr != 0.0))]
+            raise CommandError(f"effort on passive joint(s) {', '.join(bad)} refused; they have no actuator")
+        with self._guard:
+            inner = self.inner
+            inner._check_open()
+            mode = inner.mode
+            if np.any(arr != 0.0) and mode not in EFFORT_MODES:
+                if mode is Mode.FAULTED or self.supervisor.faults:
+                    raise FaultError("platform faulted: " + "; ".join(map(str, self.supervisor.faults or inner.faults)))
+                raise StateError(f"effort refused in mode {mode.value}: call enable() (after home())")
+            self._user_request = arr
+            state = self._fresh_state()
+            decision = self.supervisor.update(inner.clock(), state, arr)
+            return self._apply(decision)
+
+    def _apply(self, decision: Decision) -> NDArray[np.float64]:
+        """Write ``decision`` to the backend, mirroring new latched faults."""
+        self._decision = decision
+        inner = self.inner
+        for f in decision.new_faults:
+            if not any(g.code == f.code and g.axis == f.axis and g.latched for g in inner.faults):
+                inner.raise_fault(f.code, f.cause, axis=f.axis)
+        if inner.closed:
+            return np.zeros(N_JOINTS)
+        if decision.faults and inner.mode is not Mode.FAULTED:
+            # a latch the backend does not know yet (e.g. mirrored earlier, then cleared there)
+            f0 = decision.faults[0]
+            inner.raise_fault(f0.code, f0.cause, axis=f0.axis)
+        tau = decision.effort
+        if inner.mode in EFFORT_MODES:
+            return inner.command_effort(tau)
+        # FAULTED / IDLE: only a brake may be nonzero; the base refuses effort
+        # outside effort modes, so the brake is written through the backend hook.
+        with inner._lock:
+            if inner.closed:
+                return np.zeros(N_JOINTS)
+            if decision.braking or np.any(inner._applied != 0.0):
+                try:
+                    inner._applied = np.asarray(inner._write_effort(tau.copy()), dtype=float)
+                except Exception:
+                    inner._applied = np.zeros(N_JOINTS)
+            return inner._applied.copy()
+
+    def _tick(self, state: PlatformState) -> Decision | None:
+        if self.inner.closed:
+            return None
+        prev = self._decision
+        decision = self.supervisor.tick(self.inner.clock(), state)
+        if (prev is None or decision.new_faults or decision.braking or prev.braking
+                or not np.array_equal(decision.effort, prev.effort)):
+            self._apply(decision)
+        else:
+            self._decision = decision
+        return decision
+
+    def _reevaluate(self, command: bool) -> None:
+        if self.inner.closed:
+            return
+        state = self._fresh_state()
+        if command:
+            self._apply(self.supervisor.update(self.inner.clock(), state, self._user_request))
+        else:
+            self._tick(state)
+
+    def _on_cycle(self, platform: Platform, state: PlatformState) -> None:
+        """Cycle hook on the backend: runs every control cycle even when the
+        user's loop has stopped (watchdog, stale telemetry, walls, thermal)."""
+        with self._guard:
+            self._state = state
+            self._tick(state)
+
+    # ------------------------------------------------------------- misc
+
+    def safety_status(self) -> dict[str, Any]:
+        """A snapshot for dashboards: latched faults, thermal budget used per
+        joint (0..1), the current thermal effort bound, active limits."""
+        d = self._decision
+        return {
+            "faults": self.supervisor.faults,
+            "thermal": self.supervisor.thermal,
+            "effort_bound": self.supervisor.effort_bound(),
+            "limits": d.limits if d is not None else (),
+            "applied": d.effort.copy() if d is not None else np.zeros(N_JOINTS),
+        }
+
+    def __repr__(self) -> str:
+        return f"<Supervised {self.inner!r}>"
+
+
+def supervise(platform: Platform, config: SafetyConfig | Mapping[str, Any] | str | None = None) -> Platform:
+    """Wrap ``platform`` with the safety supervisor (idempotent: an already
+    supervised platform is returned as is).  ``config``: a
+    :class:`SafetyConfig`, a dict of its fields, a TOML file path, or None for
+    the defaults derived from ``platform.spec``."""
+    if isinstance(platform, SupervisedPlatform):
+        return platform
+    return SupervisedPlatform(platform, config)

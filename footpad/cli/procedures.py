@@ -1,9 +1,121 @@
-"""CLI commands (filled in by the issue that owns them)."""
+"""``footpad home URL`` and ``footpad center URL``: the homing and centering
+procedures with a live progress display (rich) on the terminal."""
 
 from __future__ import annotations
 
+import math
+from typing import Any, Optional
+
 import typer
+
+from ._common import footpad_errors
+
+_DEG = math.pi / 180.0
+
+
+class _RichProgress:
+    """A :mod:`footpad.homing` progress callback drawing rich progress bars:
+    one overall bar plus one line per axis."""
+
+    def __init__(self, title: str, quiet: bool = False) -> None:
+        from rich.console import Console
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+        self.quiet = quiet
+        self.console = Console(stderr=True)
+        self.progress = Progress(
+            TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
+            TextColumn("{task.fields[detail]}"), TimeElapsedColumn(),
+            console=self.console, transient=False, disable=quiet,
+        )
+        self.title = title
+        self.task: Any = None
+
+    def __enter__(self) -> "_RichProgress":
+        self.progress.__enter__()
+        self.task = self.progress.add_task(self.title, total=1.0, detail="")
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.progress.__exit__(*exc)
+
+    def __call__(self, event: Any) -> None:
+        if event.axes:
+            detail = "  ".join(f"{k}:{v}" for k, v in event.axes.items())
+        else:
+            detail = event.message
+        self.progress.update(self.task, completed=event.fraction, detail=f"t={event.t:5.2f}s  {detail}")
+
+
+def _open(url: str, spec: Optional[str]) -> Any:
+    import footpad
+
+    kwargs: dict[str, Any] = {}
+    if spec:
+        kwargs["spec"] = footpad.load_spec(spec)
+    return footpad.open(url, **kwargs)
 
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to ``app``."""
+    """Add ``home`` and ``center`` to ``app``."""
+
+    @app.command("home")
+    @footpad_errors
+    def home_cmd(
+        url: str = typer.Argument(..., help="platform URL, e.g. sim://right or stm32:/dev/ttyACM0"),
+        force: bool = typer.Option(False, "--force", help="full seek even if already homed"),
+        verify: bool = typer.Option(False, "--verify", help="re-latch the switches of an already homed platform"),
+        then_center: bool = typer.Option(False, "--center", help="center after homing"),
+        spec: Optional[str] = typer.Option(None, "--spec", help="spec TOML file (default: the backend's)"),
+        quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress display"),
+    ) -> None:
+        """Home a platform (seek every limit switch) and print the per-axis report."""
+        with _open(url, spec) as platform:
+            with _RichProgress(f"homing {url}", quiet) as bar:
+                report = platform.home(force=force, verify=verify, progress=bar)
+            typer.echo(str(report))
+            if then_center:
+                with _RichProgress(f"centering {url}", quiet) as bar:
+                    creport = platform.center(progress=bar)
+                typer.echo(str(creport))
+
+    @app.command("center")
+    @footpad_errors
+    def center_cmd(
+        url: str = typer.Argument(..., help="platform URL, e.g. sim://right"),
+        target: Optional[str] = typer.Option(
+            None, "--target", help="d1,d2,theta [m, m, deg] (default: the workspace centre)"),
+        tolerance_mm: float = typer.Option(3.0, "--tolerance-mm", help="linear tolerance [mm]"),
+        tolerance_deg: float = typer.Option(3.0, "--tolerance-deg", help="angular tolerance [deg]"),
+        settle: float = typer.Option(0.5, "--settle", help="time within tolerance to finish [s]"),
+        home_first: bool = typer.Option(True, "--home/--no-home", help="home first when not homed"),
+        spec: Optional[str] = typer.Option(None, "--spec", help="spec TOML file (default: the backend's)"),
+        quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress display"),
+    ) -> None:
+        """Move a homed platform to the workspace centre (or --target) with a jerk-limited move."""
+        import numpy as np
+
+        from ..errors import NotHomedError
+
+        with _open(url, spec) as platform:
+            tgt = None
+            if target is not None:
+                try:
+                    vals = [float(v) for v in target.split(",")]
+                except ValueError:
+                    raise typer.BadParameter("--target takes 3 comma-separated numbers: d1,d2,theta [m, m, deg]")
+                if len(vals) != 3:
+                    raise typer.BadParameter("--target takes 3 comma-separated numbers: d1,d2,theta [m, m, deg]")
+                tgt = np.array(platform.spec.center, dtype=float)
+                tgt[0], tgt[1], tgt[2] = vals[0], vals[1], vals[2] * _DEG
+            state = platform.read()
+            act = [i for i in range(5) if platform.spec.joints.actuated[i]]
+            if not all(state.homed[i] for i in act):
+                if not home_first:
+                    raise NotHomedError("the platform is not homed; run 'footpad home URL' or drop --no-home")
+                with _RichProgress(f"homing {url}", quiet) as bar:
+                    typer.echo(str(platform.home(progress=bar)))
+            with _RichProgress(f"centering {url}", quiet) as bar:
+                report = platform.center(tgt, tolerance=(tolerance_mm * 1e-3, tolerance_deg * _DEG),
+                                         settle_time=settle, progress=bar)
+            typer.echo(str(report))

@@ -1,9 +1,73 @@
-"""CLI commands (filled in by the issue that owns them)."""
+"""``footpad sim netft``: run an emulated ATI Net F/T box streaming a test wrench."""
 
 from __future__ import annotations
 
+import math
+import time
+from typing import Optional
+
 import typer
+
+from ._common import footpad_errors
+
+
+def test_wrench(t0: float | None = None):  # type: ignore[no-untyped-def]
+    """A slowly varying test load [N, N m]: Fz = -(20 + 10 sin(2 pi 0.5 t)) N, small Fx/Tx/Ty."""
+    start = time.monotonic() if t0 is None else t0
+
+    def wrench() -> tuple[float, ...]:
+        t = time.monotonic() - start
+        s = math.sin(2 * math.pi * 0.5 * t)
+        c = math.cos(2 * math.pi * 0.5 * t)
+        return (2.0 * c, 1.0 * s, -(20.0 + 10.0 * s), 0.2 * s, -0.1 * c, 0.0)
+
+    return wrench
 
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to ``app``."""
+    """Add the ``netft`` command to the ``sim`` sub-app ``app``."""
+
+    @app.command("netft")
+    @footpad_errors
+    def netft(
+        port: int = typer.Option(49152, "--port", help="RDT UDP port (0 = pick a free one)."),
+        cal_port: int = typer.Option(49151, "--cal-port", help="READCALINFO TCP port (0 = pick a free one)."),
+        http_port: Optional[int] = typer.Option(None, "--http-port", help="Serve netftapi2.xml on this TCP port."),
+        host: str = typer.Option("127.0.0.1", "--host", help="Bind address (loopback by default)."),
+        rate: float = typer.Option(7000.0, "--rate", help="RDT output rate [Hz], at most the internal 7000 Hz."),
+        buffer_size: int = typer.Option(1, "--buffer", help="Records per datagram in buffered mode (1..40)."),
+        duration: float = typer.Option(0.0, "--duration", help="Stop after this many seconds (0 = until Ctrl-C).",
+                                       hidden=True),
+    ) -> None:
+        """Run an emulated Net F/T box (RDT on UDP, READCALINFO on TCP) until Ctrl-C."""
+        from ..errors import LinkError
+        from ..sim.netft_box import NetFTBox
+
+        if not 0 < rate <= 7000.0:
+            raise typer.BadParameter(f"--rate must be in (0, 7000] Hz, got {rate}")
+        try:
+            box = NetFTBox(test_wrench(), host=host, port=port, cal_port=cal_port, http_port=http_port,
+                           rdt_rate=rate, buffer_size=buffer_size)
+        except OSError as exc:
+            raise LinkError(f"cannot bind the emulated Net F/T box on {host} (ports {port}/{cal_port}): {exc}; "
+                            "pick free ports with --port/--cal-port (0 = any)") from None
+        except ValueError as exc:
+            raise typer.BadParameter(str(exc)) from None
+        with box:
+            h, p = box.address
+            ch, cp = box.cal_address  # type: ignore[misc]
+            typer.echo(f"RDT udp {h} {p}")
+            typer.echo(f"READCALINFO tcp {ch} {cp}")
+            if box.http_address is not None:
+                hh, hp = box.http_address
+                typer.echo(f"HTTP http://{hh}:{hp}/netftapi2.xml")
+            typer.echo(f"emulated Net F/T box streaming a test wrench at {box.internal_rate / box.stride:g} Hz "
+                       f"({box.calinfo.force_unit}, {box.calinfo.torque_unit}); Ctrl-C to stop", err=True)
+            deadline = time.monotonic() + duration if duration > 0 else None
+            try:
+                while deadline is None or time.monotonic() < deadline:
+                    time.sleep(0.05 if deadline is None else min(0.05, max(0.0, deadline - time.monotonic())))
+            finally:
+                s = box.stats
+                typer.echo(f"sent {s.datagrams_sent} datagrams ({s.records_sent} records), "
+                           f"{s.late_skipped} records skipped late, {s.skipped} dropped on purpose", err=True)

@@ -1,0 +1,399 @@
+"""The pybullet twin of one foot platform: the physical plant.
+
+:class:`Twin` is the *true* physics (joint state, efforts, forces) with the
+hardware's non-idealities that live in the plant: amplifier saturation, hard
+stops, viscous joint friction, limit switches, the operator's foot and a
+6-axis F/T sensor at the pedal.  It knows nothing of homing, lifecycles or
+encoders' referencing: :class:`footpad.backends.sim.SimPlatform` wraps it as
+a :class:`~footpad.platform.Platform`, and the device emulators (virtual
+firmware, direct drivers) use it as their plant directly.
+
+Units SI, joint order ``d1, d2, theta, phi, psi``, base frame Sigma_0 (z up).
+
+Model, precisely:
+
+* Bodies and geometry: the URDF of :func:`footpad.urdf.urdf_string`
+  (``pybullet=True`` variant, inertias from the file), fixed base.  The
+  pedal-tip link ``sigma_7`` is at :func:`footpad.kinematics.tip_position`.
+* Gravity ``spec.inertia.gravity`` on every moving link.
+* Actuators: :meth:`Twin.apply_effort` saturates each actuated joint at
+  ``spec.max_effort()`` (``I_max k_t`` x transmission); passive joints get 0.
+  The effort is held until changed (zero-order hold), like the amplifier's
+  set value.
+* Friction: viscous ``-spec.joints.passive_friction[i] * dq_i`` on every
+  joint, evaluated at the start of each physics step.  pybullet's own joint
+  damping, link damping and default velocity motors are switched off.
+* Hard stops: pybullet's joint-limit constraints at ``spec.joints.lower /
+  upper`` (solved as unilateral constraints each step; a joint pushed into a
+  stop rests on it, it does not sink through).  Verified by the tests.
+* Limit switches (:meth:`Twin.limit_switches`): the switch of joint ``i``
+  (``spec.homing.has_switch``) is closed when
+  ``direction_i * (q_i - switch_position_i) >= -SWITCH_TOLERANCE``, i.e. from
+  its switch position all the way to the stop in the seek direction
+  ``spec.homing.direction`` (the lever stays pressed; the paper's switches sit
+  at the stops, within ``pretravel``).
+* The foot (:attr:`Twin.foot`, :class:`footpad.sim.foot.Foot`) applies its
+  force at the tip in the world frame every physics step.
+* F/T sensor (:meth:`Twin.wrench`): the force the foot applies to the pedal,
+  as a wrench at the sensor origin in Sigma_0, plus bias and seeded Gaussian
+  noise, quantised and clipped by :class:`footpad.sim.sensors.ForceTorqueSensor`.
+
+Every :class:`Twin` owns its own pybullet physics client
+(``pybullet.connect(DIRECT)``): two twins in one process share nothing.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..errors import CommandError, StateError
+from ..spec import JOINT_NAMES, N_JOINTS, PlatformSpec
+from ..urdf import TIP_LINK, urdf_string
+from .foot import Foot, FootParams
+from .sensors import ForceTorqueSensor
+
+SWITCH_TOLERANCE = 1e-6
+"""A limit switch closes this close [m or rad] to its nominal position (numerical slack of the stop)."""
+
+
+class Twin:
+    """pybullet simulation of one platform (the plant).
+
+    ``spec``: the platform (default: the paper's right platform).
+    ``dt``: control period [s]; :meth:`step` advances this much per call.
+    ``substeps``: physics steps per control period (physics step ``dt / substeps``).
+    ``gui``: open a pybullet window (one per process) instead of DIRECT.
+    ``seed``: seeds :attr:`rng` (F/T noise; the backend draws encoder power-up offsets from it).
+    ``q0``: initial joint positions (5,) [m, rad]; default the middle of every range.
+    ``ft_noise``: F/T force noise std [N] (torques get 1/20 of it in Nm) or a (6,) vector.
+    ``ft_bias``: constant F/T bias (6,) [N, Nm].
+    ``foot``: parameters of the operator's foot model.
+    """
+
+    def __init__(
+        self,
+        spec: PlatformSpec | None = None,
+        *,
+        dt: float = 0.001,
+        substeps: int = 1,
+        gui: bool = False,
+        seed: int = 0,
+        q0: ArrayLike | None = None,
+        ft_noise: float | ArrayLike = 0.0,
+        ft_bias: ArrayLike | None = None,
+        foot: FootParams | None = None,
+    ) -> None:
+        import pybullet
+
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+            raise CommandError(f"dt must be a positive number of seconds, got {dt!r}")
+        if not (isinstance(substeps, int) and substeps >= 1):
+            raise CommandError(f"substeps must be an integer >= 1, got {substeps!r}")
+        self.spec = spec if spec is not None else PlatformSpec.paper("right")
+        self.dt = float(dt)
+        self.substeps = substeps
+        self.h = self.dt / substeps  #: physics step [s]
+        self.rng = np.random.default_rng(seed)
+        self.foot = Foot(foot)
+        self.has_ft = bool(self.spec.force_sensor.present)
+        self.ft = ForceTorqueSensor.from_spec(self.spec, self.rng, noise=ft_noise, bias=ft_bias)
+        self._pb = pybullet
+        self._cid = -1
+        self._t = 0.0
+        self._steps = 0
+
+        s = self.spec
+        self._max = np.asarray(s.max_effort(), dtype=float)
+        self._act = np.asarray(s.joints.actuated, dtype=bool)
+        self._max[~self._act] = 0.0
+        self._friction = np.asarray(s.joints.passive_friction, dtype=float)
+        hm = s.homing
+        self._sw_has = np.asarray(hm.has_switch, dtype=bool)
+        self._sw_dir = np.asarray(hm.direction, dtype=float)
+        self._sw_pos = np.asarray(hm.switch_position, dtype=float)
+        self._ft_offset = np.asarray(s.force_sensor.offset, dtype=float)
+
+        self._max_l: list[float] = self._max.tolist()
+        self._friction_l: list[float] = self._friction.tolist()
+        self._sw_l = [
+            (bool(a), float(d), float(p)) for a, d, p in zip(self._sw_has, self._sw_dir, self._sw_pos)
+        ]
+        self._applied_l: list[float] = [0.0] * N_JOINTS
+        self._saturated_l: list[bool] = [False] * N_JOINTS
+        self._ql: list[float] = [0.0] * N_JOINTS
+        self._dq_l: list[float] = [0.0] * N_JOINTS
+        self._true_wrench = np.zeros(6)
+        self._wrench_active = False
+        self._wrench_version = 0
+        self._wrench_cache: tuple[int, int, NDArray[np.float64]] | None = None
+
+        pb = pybullet
+        self._cid = pb.connect(pb.GUI if gui else pb.DIRECT)
+        if self._cid < 0:
+            raise StateError("pybullet could not open a physics client" + (" (only one GUI per process)" if gui else ""))
+        try:
+            self._load(q0)
+        except BaseException:
+            self.close()
+            raise
+
+    # ------------------------------------------------------------------ setup
+
+    def _load(self, q0: ArrayLike | None) -> None:
+        pb, cid, s = self._pb, self._cid, self.spec
+        fd, path = tempfile.mkstemp(suffix=".urdf", prefix=f"footpad_{s.side}_")
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                fh.write(urdf_string(s, pybullet=True, compact=True))
+            self.body = pb.loadURDF(path, useFixedBase=True, flags=pb.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
+        finally:
+            os.unlink(path)
+        names: dict[str, int] = {}
+        links: dict[str, int] = {}
+        for j in range(pb.getNumJoints(self.body, physicsClientId=cid)):
+            info = pb.getJointInfo(self.body, j, physicsClientId=cid)
+            names[info[1].decode()] = j
+            links[info[12].decode()] = j
+            pb.changeDynamics(self.body, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0, physicsClientId=cid)
+        self.joint_indices: list[int] = [names[n] for n in JOINT_NAMES]  #: pybullet joint index per q entry
+        self.tip_link: int = links[TIP_LINK]  #: pybullet link index of the pedal tip Sigma_7
+        pb.setGravity(*s.inertia.gravity, physicsClientId=cid)
+        pb.setTimeStep(self.h, physicsClientId=cid)
+        # Disable the default velocity motors (they would act as brakes).
+        pb.setJointMotorControlArray(
+            self.body, self.joint_indices, pb.VELOCITY_CONTROL, forces=[0.0] * N_JOINTS, physicsClientId=cid
+        )
+        self.reset(q0)
+
+    # ------------------------------------------------------------- properties
+
+    @property
+    def client(self) -> int:
+        """The pybullet physics client id of this twin (for debugging / GUI extras)."""
+        return self._cid
+
+    @property
+    def closed(self) -> bool:
+        return self._cid < 0
+
+    @property
+    def t(self) -> float:
+        """Simulated time [s] since the twin was created (never goes back)."""
+        return self._t
+
+    @property
+    def steps(self) -> int:
+        """Number of control periods simulated so far."""
+        return self._steps
+
+    @property
+    def q(self) -> NDArray[np.float64]:
+        """True joint positions (5,) [m, m, rad, rad, rad] (copy)."""
+        return np.array(self._ql)
+
+    @property
+    def dq(self) -> NDArray[np.float64]:
+        """True joint velocities (5,) [m/s, rad/s] (copy)."""
+        return np.array(self._dq_l)
+
+    @property
+    def effort(self) -> NDArray[np.float64]:
+        """Effort the actuators apply now (5,) [N, Nm], after saturation (copy)."""
+        return np.array(self._applied_l)
+
+    @property
+    def saturated(self) -> NDArray[np.bool_]:
+        """Per joint: the last :meth:`apply_effort` was clipped at ``spec.max_effort()``."""
+        return np.array(self._saturated_l, dtype=bool)
+
+    @property
+    def max_effort(self) -> NDArray[np.float64]:
+        """Saturation effort per joint (5,) [N, Nm]; 0 on passive joints."""
+        return self._max.copy()
+
+    # ---------------------------------------------------------------- command
+
+    def apply_effort(self, tau: ArrayLike) -> NDArray[np.float64]:
+        """Set the actuator efforts (5,) [N for d1/d2, Nm for rotations].
+
+        Each actuated entry is clipped to ``+-spec.max_effort()``; passive
+        entries are ignored (no actuator: applied 0).  The effort is held
+        until the next call.  Returns the applied effort.  Raises
+        :class:`~footpad.errors.CommandError` (and changes nothing) for a
+        wrong shape or a NaN/inf entry."""
+        if self._cid < 0:
+            raise StateError("this twin is closed")
+        arr = np.asarray(tau, dtype=float)
+        if arr.shape != (N_JOINTS,):
+            raise CommandError(f"effort: expected shape (5,) in order d1, d2, theta, phi, psi, got {arr.shape}")
+        values = arr.tolist()
+        out = []
+        sat = []
+        isfinite = math.isfinite
+        for v, m in zip(values, self._max_l):
+            if not isfinite(v):
+                raise CommandError(f"effort contains NaN or inf: {values}")
+            if v > m:
+                out.append(m)
+                sat.append(m > 0.0)
+            elif v < -m:
+                out.append(-m)
+                sat.append(m > 0.0)
+            else:
+                out.append(v if m > 0.0 else 0.0)
+                sat.append(False)
+        self._applied_l = out
+        self._saturated_l = sat
+        return np.array(out)
+
+    # ------------------------------------------------------------------- time
+
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` control periods (``n * dt`` of simulated time)."""
+        if self._cid < 0:
+            raise StateError("this twin is closed")
+        pb, cid, body, idx = self._pb, self._cid, self.body, self.joint_indices
+        torque = pb.TORQUE_CONTROL
+        tip = self.tip_link
+        foot = self.foot
+        friction = self._friction_l
+        h = self.h
+        set_motors = pb.setJointMotorControlArray
+        sim = pb.stepSimulation
+        get_states = pb.getJointStates
+        applied = self._applied_l
+        dq = self._dq_l
+        states: Any = None
+        for _ in range(n * self.substeps):
+            forces = [a - b * v for a, b, v in zip(applied, friction, dq)]
+            set_motors(body, idx, torque, forces=forces, physicsClientId=cid)
+            if foot.active:
+                ls = pb.getLinkState(body, tip, computeLinkVelocity=1, computeForwardKinematics=1, physicsClientId=cid)
+                f = foot.contact_force(np.array(ls[4]), np.array(ls[6]))
+                pb.applyExternalForce(body, tip, f.tolist(), ls[4], pb.WORLD_FRAME, physicsClientId=cid)
+                self._set_true_wrench(f, ls[5])
+            elif self._wrench_active:
+                self._true_wrench = np.zeros(6)
+                self._wrench_active = False
+                self._wrench_version += 1
+            sim(physicsClientId=cid)
+            foot.advance(self._t, h)
+            self._t += h
+            states = get_states(body, idx, physicsClientId=cid)
+            dq = [st[1] for st in states]
+        if states is not None:
+            self._ql = [st[0] for st in states]
+            self._dq_l = dq
+        self._steps += n
+
+    def _set_true_wrench(self, f: NDArray[np.float64], quat: Any) -> None:
+        w = np.zeros(6)
+        w[:3] = f
+        if np.any(self._ft_offset):
+            R = np.array(self._pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
+            r = -(R @ self._ft_offset)  # from the sensor origin to the tip, Sigma_0
+            w[3:] = np.cross(r, f)
+        self._true_wrench = w
+        self._wrench_active = True
+        self._wrench_version += 1
+
+    # ---------------------------------------------------------------- sensing
+
+    def limit_switches(self) -> NDArray[np.bool_]:
+        """Limit-switch states (5,) bool: closed when ``direction * (q - switch_position)
+        >= -SWITCH_TOLERANCE`` on a joint with a switch (see the module docstring)."""
+        tol = -SWITCH_TOLERANCE
+        return np.array([has and d * (q - p) >= tol for (has, d, p), q in zip(self._sw_l, self._ql)], dtype=bool)
+
+    def true_wrench(self) -> NDArray[np.float64]:
+        """The exact wrench the foot applies to the pedal (6,) [N, Nm] at the
+        sensor origin in Sigma_0, during the last physics step (no sensor effects)."""
+        return self._true_wrench.copy()
+
+    def wrench(self) -> NDArray[np.float64]:
+        """F/T sensor reading (6,) [N, Nm], Sigma_0: :meth:`true_wrench` plus
+        bias and noise, quantised and clipped (:attr:`ft`).  One noise sample
+        per control period (repeated calls in one period agree).  All NaN
+        when the spec has no force sensor."""
+        if not self.has_ft:
+            return np.full(6, np.nan)
+        cache = self._wrench_cache
+        # a new noise sample each period; without noise, only when the true wrench changed
+        key = self._steps if self.ft.noisy else -1
+        version = self._wrench_version + (self.ft.version << 32)
+        if cache is None or cache[0] != key or cache[1] != version:
+            cache = (key, version, self.ft.measure(self._true_wrench))
+            self._wrench_cache = cache
+        return cache[2].copy()
+
+    def tip_pose(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Pedal-tip frame Sigma_7 from pybullet: position (3,) [m] and
+        rotation matrix (3, 3), Sigma_0."""
+        self._check_open()
+        ls = self._pb.getLinkState(self.body, self.tip_link, computeForwardKinematics=1, physicsClientId=self._cid)
+        R = np.array(self._pb.getMatrixFromQuaternion(ls[5])).reshape(3, 3)
+        return np.array(ls[4]), R
+
+    @property
+    def tip(self) -> NDArray[np.float64]:
+        """Pedal-tip position in Sigma_0 [m] (from pybullet's forward kinematics)."""
+        return self.tip_pose()[0]
+
+    # -------------------------------------------------------------- lifecycle
+
+    def reset(self, q0: ArrayLike | None = None, dq0: ArrayLike | None = None) -> None:
+        """Put the joints at ``q0`` (default the range middles) with velocity
+        ``dq0`` (default 0); zero the effort and lift the foot.  Simulated
+        time keeps running (it never goes back)."""
+        self._check_open()
+        q = np.asarray(self.spec.center if q0 is None else q0, dtype=float)
+        dq = np.zeros(N_JOINTS) if dq0 is None else np.asarray(dq0, dtype=float)
+        for name, v in (("q0", q), ("dq0", dq)):
+            if v.shape != (N_JOINTS,) or not np.all(np.isfinite(v)):
+                raise CommandError(f"{name}: expected 5 finite numbers in order d1, d2, theta, phi, psi, got {v!r}")
+        for k, j in enumerate(self.joint_indices):
+            self._pb.resetJointState(self.body, j, float(q[k]), float(dq[k]), physicsClientId=self._cid)
+        self._ql = q.tolist()
+        self._dq_l = dq.tolist()
+        self._applied_l = [0.0] * N_JOINTS
+        self._saturated_l = [False] * N_JOINTS
+        self.foot.release()
+        self._true_wrench = np.zeros(6)
+        self._wrench_active = False
+        self._wrench_version += 1
+
+    def close(self) -> None:
+        """Zero the effort and disconnect the physics client.  Idempotent."""
+        self._applied_l = [0.0] * N_JOINTS
+        if self._cid >= 0:
+            cid, self._cid = self._cid, -1
+            try:
+                self._pb.disconnect(physicsClientId=cid)
+            except Exception:  # pragma: no cover - already gone
+                pass
+
+    def _check_open(self) -> None:
+        if self._cid < 0:
+            raise StateError("this twin is closed")
+
+    def __enter__(self) -> "Twin":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # pragma: no cover - garbage collection
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    def __repr__(self) -> str:
+        state = "closed" if self.closed else f"t={self._t:.3f}s"
+        return f"<Twin {self.spec.side} dt={self.dt} {state}>"

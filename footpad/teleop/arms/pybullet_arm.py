@@ -1,0 +1,337 @@
+"""A torque-controlled KUKA iiwa in pybullet (the model shipped in ``pybullet_data``).
+
+The paper used two KUKA LWR IV+; ``pybullet_data`` ships the LBR iiwa 7
+(``kuka_iiwa/model.urdf``), which is what this backend drives.  A flat
+8 cm x 8 cm pad (friction 1.0) is added at the flange as the "gripper"; the
+tool centre point (TCP) is the centre of the pad's face, 7 cm along the
+flange axis (link-7 z).
+
+:class:`ArmWorld` owns one pybullet client (``DIRECT``, never shared with
+another world or with the platform twin) with gravity, an optional table and
+objects, and any number of arms — the paper's task needs both arms and the
+box in one world.  Each :class:`PybulletArm` is an
+:class:`~footpad.teleop.arms.base.ArmBackend` view of one iiwa:
+
+* joint torques ``tau = J^T [F; T] + g(q) + N^T (K_n (q0 - q) - D_n dq) - c dq``:
+  the Cartesian control wrench through the 6x7 geometric Jacobian at the TCP,
+  gravity compensation from pybullet's inverse dynamics, a null-space posture
+  term toward the home posture and a small joint damping ``c``; clipped to
+  the iiwa 7's torque ratings.  Computed once per command period and held
+  over the physics sub-steps.
+* measured external wrench: the sum of the contact forces pybullet reports
+  on the pad and the flange (normal plus both friction directions), moments
+  about the TCP — what a wrist F/T sensor would see, without its noise.
+
+Rates: physics ``timestep`` (default 1 ms), arm command ``period`` =
+``substeps * timestep`` (default 2 ms, 500 Hz).  In a world with several
+arms, :meth:`PybulletArm.step` is a barrier: the world advances once every
+arm has asked for its step (call :meth:`ArmWorld.step` directly to drive it
+yourself).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ...errors import CommandError, StateError
+from .base import ArmState, ControlKind, check_vec3
+
+#: iiwa 7 R800 joint torque ratings [Nm]
+IIWA_TORQUE_LIMITS = np.array([176.0, 176.0, 110.0, 110.0, 110.0, 40.0, 40.0])
+#: a comfortable home posture [rad] (elbow up, flange pointing down)
+IIWA_HOME = np.array([0.0, 0.6, 0.0, -1.4, 0.0, 1.1, 0.0])
+TOOL_OFFSET = 0.07  #: TCP distance from the link-7 frame along its z axis [m]
+
+_TOOL_XML = """
+  <joint name="footpad_tool_joint" type="fixed">
+    <parent link="lbr_iiwa_link_7"/>
+    <child link="footpad_tool"/>
+    <origin rpy="0 0 0" xyz="0 0 {offset}"/>
+  </joint>
+  <link name="footpad_tool">
+    <inertial>
+      <origin rpy="0 0 0" xyz="0 0 -0.01"/>
+      <mass value="0.1"/>
+      <inertia ixx="0.0001" ixy="0" ixz="0" iyy="0.0001" iyz="0" izz="0.0001"/>
+    </inertial>
+    <visual>
+      <origin rpy="0 0 0" xyz="0 0 -0.01"/>
+      <geometry><box size="0.08 0.08 0.02"/></geometry>
+    </visual>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 -0.01"/>
+      <geometry><box size="0.08 0.08 0.02"/></geometry>
+    </collision>
+  </link>
+</robot>
+"""
+
+
+def iiwa_urdf_path(directory: str) -> str:
+    """Write the pybullet_data iiwa URDF with footpad's pad tool into
+    ``directory`` (mesh paths made absolute) and return its path."""
+    import pybullet_data
+
+    src_dir = os.path.join(pybullet_data.getDataPath(), "kuka_iiwa")
+    with open(os.path.join(src_dir, "model.urdf"), encoding="utf-8") as fh:
+        text = fh.read()
+    text = text.replace('filename="meshes/', f'filename="{src_dir}/meshes/')
+    head, _, _ = text.rpartition("</robot>")
+    text = head + _TOOL_XML.format(offset=TOOL_OFFSET)
+    path = os.path.join(directory, "iiwa_footpad_tool.urdf")
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write(text)
+    return path
+
+
+@dataclass
+class ArmGains:
+    """Joint-space terms added under the Cartesian wrench.
+
+    ``posture_stiffness`` [Nm/rad] / ``posture_damping`` [Nm s/rad]: null-space
+    pull toward the home posture; ``joint_damping`` [Nm s/rad] on every joint."""
+
+    posture_stiffness: float = 8.0
+    posture_damping: float = 1.5
+    joint_damping: float = 0.3
+
+
+class ArmWorld:
+    """One pybullet world (its own client) holding arms and objects.
+
+    ``timestep`` [s] is the physics step; ``gravity`` [m/s^2] along world z."""
+
+    def __init__(self, *, timestep: float = 0.001, gravity: float = -9.81, gui: bool = False) -> None:
+        import pybullet
+        from pybullet_utils import bullet_client
+
+        if not timestep > 0:
+            raise CommandError(f"timestep must be positive, got {timestep}")
+        self.pb = pybullet
+        self.client = bullet_client.BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+        self.timestep = float(timestep)
+        self.client.setTimeStep(self.timestep)
+        self.client.setGravity(0.0, 0.0, gravity)
+        self.client.setPhysicsEngineParameter(numSolverIterations=50)
+        self._tmp = tempfile.TemporaryDirectory(prefix="footpad-arm-")
+        self._urdf = iiwa_urdf_path(self._tmp.name)
+        self.arms: list[PybulletArm] = []
+        self.t = 0.0
+        self._pending: set[int] = set()
+        self._closed = False
+        self._pre_step: list[Any] = []
+
+    # -- building ------------------------------------------------------------
+
+    def add_box(
+        self,
+        half_extents: Sequence[float],
+        position: Sequence[float],
+        *,
+        mass: float = 0.0,
+        friction: float = 1.0,
+        color: Sequence[float] = (0.8, 0.6, 0.3, 1.0),
+    ) -> int:
+        """A box [m, kg]; ``mass=0`` makes it static (a table).  Returns its body id."""
+        c = self.client
+        col = c.createCollisionShape(self.pb.GEOM_BOX, halfExtents=list(half_extents))
+        vis = c.createVisualShape(self.pb.GEOM_BOX, halfExtents=list(half_extents), rgbaColor=list(color))
+        body = c.createMultiBody(baseMass=mass, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
+                                 basePosition=list(position))
+        c.changeDynamics(body, -1, lateralFriction=friction, spinningFriction=0.001, rollingFriction=0.0)
+        return int(body)
+
+    def add_arm(
+        self,
+        name: str,
+        base_position: Sequence[float],
+        base_yaw: float = 0.0,
+        *,
+        home: ArrayLike = IIWA_HOME,
+        substeps: int = 2,
+        gains: ArmGains | None = None,
+    ) -> "PybulletArm":
+        """Load an iiwa at ``base_position`` [m] turned by ``base_yaw`` [rad]
+        about z, joints at ``home`` [rad]; command period ``substeps * timestep``."""
+        arm = PybulletArm(self, name, base_position, base_yaw, home=home, substeps=substeps, gains=gains)
+        self.arms.append(arm)
+        return arm
+
+    # -- running ---------------------------------------------------------------
+
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` physics steps, applying each arm's held torques."""
+        if self._closed:
+            raise StateError("arm world is closed")
+        c = self.client
+        for _ in range(n):
+            for hook in self._pre_step:
+                hook(self)
+            for arm in self.arms:
+                arm._apply()
+            c.stepSimulation()
+            self.t += self.timestep
+
+    def add_pre_step(self, hook: Any) -> None:
+        """Call ``hook(world)`` before every physics step (e.g. disturbances)."""
+        self._pre_step.append(hook)
+
+    def _request_step(self, arm: "PybulletArm") -> None:
+        self._pending.add(id(arm))
+        if len(self._pending) >= len(self.arms):
+            self._pending.clear()
+            self.step(arm.substeps)
+
+    def close(self) -> None:
+        """Zero every arm and disconnect (idempotent)."""
+        if self._closed:
+            return
+        for arm in self.arms:
+            arm._zero()
+        self._closed = True
+        try:
+            self.client.disconnect()
+        except Exception:  # pragma: no cover - already gone
+            pass
+        self._tmp.cleanup()
+
+    def __enter__(self) -> "ArmWorld":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+class PybulletArm:
+    """ArmBackend for one torque-controlled iiwa inside an :class:`ArmWorld`."""
+
+    control: ControlKind = "force"
+
+    def __init__(
+        self,
+        world: ArmWorld,
+        name: str,
+        base_position: Sequence[float],
+        base_yaw: float = 0.0,
+        *,
+        home: ArrayLike = IIWA_HOME,
+        substeps: int = 2,
+        gains: ArmGains | None = None,
+    ) -> None:
+        if substeps < 1:
+            raise CommandError(f"substeps must be >= 1, got {substeps}")
+        self.world = world
+        self.name = name
+        self.substeps = int(substeps)
+        self.period = world.timestep * self.substeps
+        self.gains = gains if gains is not None else ArmGains()
+        c = world.client
+        self._c = c
+        orn = c.getQuaternionFromEuler([0.0, 0.0, base_yaw])
+        self.body = int(c.loadURDF(world._urdf, list(base_position), orn, useFixedBase=True,
+                                   flags=world.pb.URDF_USE_INERTIA_FROM_FILE))
+        self.n = 7
+        self.tool_link = 7
+        self.home = np.array(home, dtype=float)
+        for j in range(self.n):
+            c.resetJointState(self.body, j, float(self.home[j]), 0.0)
+            c.changeDynamics(self.body, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0)
+        # free the joints from pybullet's default velocity motors: torque control
+        c.setJointMotorControlArray(self.body, list(range(self.n)), world.pb.VELOCITY_CONTROL, forces=[0.0] * self.n)
+        c.changeDynamics(self.body, self.tool_link, lateralFriction=1.0, spinningFriction=0.001)
+        self._joints = list(range(self.n))
+        self._force = np.zeros(3)
+        self._torque = np.zeros(3)
+        self._tau = np.zeros(self.n)
+        self._closed = False
+        self._compute_torque()
+
+    # -- protocol -------------------------------------------------------------
+
+    def joint_state(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Joint positions [rad] and velocities [rad/s]."""
+        states = self._c.getJointStates(self.body, self._joints)
+        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+
+    def read(self) -> ArmState:
+        """TCP pose and twist (world frame) and the measured contact wrench."""
+        c = self._c
+        ls = c.getLinkState(self.body, self.tool_link, computeLinkVelocity=1, computeForwardKinematics=1)
+        pos = np.array(ls[4])
+        R = np.array(c.getMatrixFromQuaternion(ls[5])).reshape(3, 3)
+        q, _ = self.joint_state()
+        return ArmState(t=self.world.t, position=pos, orientation=R, velocity=np.array(ls[6]),
+                        angular_velocity=np.array(ls[7]), wrench=self._contact_wrench(pos), q=q)
+
+    def command_force(self, force: ArrayLike, torque: ArrayLike | None = None) -> None:
+        """Cartesian control force [N] / torque [Nm] at the TCP, world frame;
+        gravity compensation and posture terms are added here."""
+        if self._closed or self.world._closed:
+            raise StateError(f"arm {self.name} is closed")
+        self._force = check_vec3(force, "force")
+        self._torque = check_vec3(torque, "torque")
+        self._compute_torque()
+
+    def command_velocity(self, velocity: ArrayLike, angular_velocity: ArrayLike | None = None) -> None:
+        raise StateError(f"arm {self.name} is torque-controlled; use command_force()")
+
+    def step(self) -> None:
+        """One command period (a barrier when the world holds several arms)."""
+        if self._closed:
+            raise StateError(f"arm {self.name} is closed")
+        self.world._request_step(self)
+
+    def clock(self) -> float:
+        return self.world.t
+
+    def close(self) -> None:
+        """Zero the Cartesian command (gravity compensation stays on so the
+        arm holds itself; the world's close releases everything)."""
+        self._force = np.zeros(3)
+        self._torque = np.zeros(3)
+        self._closed = True
+
+    # -- internals ------------------------------------------------------------
+
+    def jacobian(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Geometric Jacobian (6, 7) of the TCP: rows v (m/s) then w (rad/s)."""
+        zeros = [0.0] * self.n
+        lin, ang = self._c.calculateJacobian(self.body, self.tool_link, [0.0, 0.0, 0.0], list(q), zeros, zeros)
+        return np.vstack([np.array(lin), np.array(ang)])
+
+    def _compute_torque(self) -> None:
+        q, dq = self.joint_state()
+        J = self.jacobian(q)
+        wrench = np.concatenate([self._force, self._torque])
+        g = np.array(self._c.calculateInverseDynamics(self.body, list(q), [0.0] * self.n, [0.0] * self.n))
+        gn = self.gains
+        posture = gn.posture_stiffness * (self.home - q) - gn.posture_damping * dq
+        Jpinv = np.linalg.pinv(J, rcond=1e-3)
+        null = posture - J.T @ (Jpinv.T @ posture)
+        tau = J.T @ wrench + g + null - gn.joint_damping * dq
+        self._tau = np.clip(tau, -IIWA_TORQUE_LIMITS, IIWA_TORQUE_LIMITS)
+
+    def _apply(self) -> None:
+        self._c.setJointMotorControlArray(self.body, self._joints, self.world.pb.TORQUE_CONTROL, forces=list(self._tau))
+
+    def _zero(self) -> None:
+        self._force = np.zeros(3)
+        self._torque = np.zeros(3)
+        self._tau = np.zeros(self.n)
+
+    def _contact_wrench(self, tcp: NDArray[np.float64]) -> NDArray[np.float64]:
+        force = np.zeros(3)
+        moment = np.zeros(3)
+        for link in (self.tool_link, self.tool_link - 1):
+            for cp in self._c.getContactPoints(bodyA=self.body, linkIndexA=link):
+                # contactNormalOnB points from B to A: the normal force on A is along it
+                f = cp[9] * np.asarray(cp[7]) + cp[10] * np.asarray(cp[11]) + cp[12] * np.asarray(cp[13])
+                force += f
+                moment += np.cross(np.asarray(cp[5]) - tcp, f)
+        return np.concatenate([force, moment])

@@ -1,0 +1,324 @@
+"""DS-modulated impedance control of a robot arm (Kronander & Billard 2016).
+
+Robot side of the paper's architecture (eq. 6)::
+
+    xd_dot = gain * (Upsilon x_P - x_R)          linear DS, attractor = mapped foot position
+    F_u    = D(x) (xd_dot - x_dot) + G(x)          D's first eigenvector along xd_dot
+
+``D = Q diag(l0, l1, l1) Q^T``: the first column of ``Q`` is
+``xd_dot / |xd_dot|``, the others are completed by Gram-Schmidt against the
+previous basis — exactly the construction of the reference implementation
+``epfl-lasa/passive-ds-control`` (``DSController::ComputeDamping``): when
+``|xd_dot|`` is at or below ``min_speed`` (1e-6) the previous basis is kept.
+``l0`` [N s/m] damps along the task direction, ``l1`` [N s/m] in the
+orthogonal plane (selective rigidity against disturbances).
+
+Written as the reference does, ``F = -D v + l0 f`` (equal to ``D (f - v)``
+because ``D f = l0 f``).  The passive variant (:class:`EnergyTank`) splits the
+DS into a conservative part ``f_c`` and a non-conservative part ``f_nc``
+(default: all of it non-conservative, as the reference's ``UpdatePassive``)::
+
+    z      = v . f_nc
+    F      = -D v + l0 f_c + l0 beta_r(z, s) f_nc
+    ds/dt  = alpha(s) v^T D v - beta_s(z, s) l0 z,     0 <= s <= s_max
+
+so energy the controller injects through ``f_nc`` is first taken from the
+tank ``s`` [J], which is filled by what the damping dissipates.  Smooth
+switching functions as in the reference's ``SmoothTruncation.hpp``.
+
+Orientation: PD on the axis-angle of ``R_d R^T`` (paper), torque
+``K_o e - D_o w`` in the world frame.
+
+Units: positions m, velocities m/s, forces N, torques Nm, energy J; all
+vectors in the robot world frame.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..errors import CommandError
+
+MIN_SPEED = 1e-6
+"""Below this ``|xd_dot|`` [m/s] the damping basis is not recomputed (reference value)."""
+
+GravityModel = Callable[[NDArray[np.float64]], NDArray[np.float64]]
+
+
+# ---------------------------------------------------------------------------
+# damping matrix
+# ---------------------------------------------------------------------------
+
+
+def orthonormalize(basis: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Gram-Schmidt on the columns of a square ``basis`` (in place and returned):
+    column 0 is normalised, each next column is made orthogonal to the previous
+    ones and normalised (the reference's ``orthonormalize``)."""
+    n = basis.shape[0]
+    basis[:, 0] /= np.linalg.norm(basis[:, 0])
+    for i in range(1, n):
+        for j in range(i):
+            basis[:, i] -= basis[:, j].dot(basis[:, i]) * basis[:, j]
+        norm = np.linalg.norm(basis[:, i])
+        if norm < 1e-9:
+            # degenerate: the new direction is (anti)parallel to an old column;
+            # replace it by the unit vector least aligned with the columns so far
+            cand = np.eye(n)[np.argmin(np.abs(basis[:, :i]).sum(axis=1))]
+            for j in range(i):
+                cand = cand - basis[:, j].dot(cand) * basis[:, j]
+            basis[:, i] = cand
+            norm = np.linalg.norm(cand)
+        basis[:, i] /= norm
+    return basis
+
+
+class ModulatedDamping:
+    """The state-dependent damping ``D = Q diag(l0, l1, ..., l1) Q^T``.
+
+    ``l0`` [N s/m] is the eigenvalue along the reference velocity, ``l1``
+    [N s/m] the one of the orthogonal directions.  The basis ``Q`` starts as
+    the identity and follows the reference velocity while its norm is above
+    ``min_speed``; below it the previous basis is kept."""
+
+    def __init__(self, l0: float, l1: float, *, dim: int = 3, min_speed: float = MIN_SPEED) -> None:
+        if not (l0 > 0 and l1 > 0 and math.isfinite(l0) and math.isfinite(l1)):
+            raise CommandError(f"damping eigenvalues must be positive and finite, got l0={l0}, l1={l1} N s/m")
+        if not min_speed >= 0:
+            raise CommandError(f"min_speed must be >= 0, got {min_speed}")
+        self.l0 = float(l0)
+        self.l1 = float(l1)
+        self.min_speed = float(min_speed)
+        self.eigenvalues = np.array([self.l0] + [self.l1] * (dim - 1))
+        self.basis = np.eye(dim)
+        self.matrix = self._compose()
+
+    def _compose(self) -> NDArray[np.float64]:
+        Q = self.basis
+        return (Q * self.eigenvalues) @ Q.T
+
+    def update(self, ref_vel: ArrayLike) -> NDArray[np.float64]:
+        """Recompute ``D`` for the reference velocity [m/s] and return it (a copy is not made)."""
+        f = np.asarray(ref_vel, dtype=float)
+        if float(np.linalg.norm(f)) > self.min_speed:
+            self.basis[:, 0] = f
+            orthonormalize(self.basis)
+            self.matrix = self._compose()
+        return self.matrix
+
+    def reset(self) -> None:
+        """Back to the identity basis."""
+        self.basis = np.eye(self.basis.shape[0])
+        self.matrix = self._compose()
+
+
+# ---------------------------------------------------------------------------
+# energy tank (smooth switching functions of the reference)
+# ---------------------------------------------------------------------------
+
+
+def smooth_rise(val: float, lo: float, hi: float) -> float:
+    """0 below ``lo``, 1 from ``hi`` on, a half sine in between."""
+    if val >= hi:
+        return 1.0
+    if val < lo:
+        return 0.0
+    return 0.5 + 0.5 * math.sin(math.pi * (val - lo) / (hi - lo) - 0.5 * math.pi)
+
+
+def smooth_fall(val: float, hi: float, lo: float) -> float:
+    """1 below ``hi``, 0 from ``lo`` on (``lo >= hi``), a half sine in between."""
+    if val >= lo:
+        return 0.0
+    if val < hi:
+        return 1.0
+    return 0.5 + 0.5 * math.sin(math.pi * (val - lo) / (lo - hi) - 0.5 * math.pi)
+
+
+@dataclass
+class EnergyTank:
+    """Energy storage of the passive controller.
+
+    ``s_max`` [J] caps the tank (lab value 10 J), ``ds`` [J] is the width of
+    the smooth transitions near empty/full, ``dz`` [W/(N s/m)] the width in
+    the power variable ``z = v . f_nc``.  ``s`` starts full."""
+
+    s_max: float = 10.0
+    ds: float = 0.1
+    dz: float = 0.01
+    s: float = field(default=float("nan"))
+
+    def __post_init__(self) -> None:
+        if not (self.s_max > 0 and 0 < self.ds <= 0.5 * self.s_max and self.dz > 0):
+            raise CommandError(f"energy tank needs s_max > 0, 0 < ds <= s_max/2, dz > 0; got {self.s_max}, {self.ds}, {self.dz}")
+        if not math.isfinite(self.s):
+            self.s = self.s_max
+
+    def alpha(self) -> float:
+        """Fraction of dissipated power stored (0 when full)."""
+        return smooth_rise(self.s, 0.0, self.ds) * smooth_fall(self.s, self.s_max - self.ds, self.s_max)
+
+    def beta_r(self, z: float) -> float:
+        """Gain on the non-conservative drive: 0 when it would inject power (z > 0) from an empty tank."""
+        return 1.0 - smooth_rise(z, 0.0, self.dz) * smooth_fall(self.s, 0.0, self.ds)
+
+    def beta_s(self, z: float) -> float:
+        """Gain on the tank's exchange: 0 injecting from an empty tank or extracting into a full one."""
+        h1 = smooth_rise(z, -self.dz, 0.0) * smooth_fall(self.s, 0.0, self.ds)
+        h2 = smooth_fall(z, 0.0, self.dz) * smooth_rise(self.s, self.s_max - self.ds, self.s_max)
+        return 1.0 - h1 - h2
+
+    def reset(self) -> None:
+        self.s = self.s_max
+
+
+# ---------------------------------------------------------------------------
+# the controller
+# ---------------------------------------------------------------------------
+
+
+@dataclass
+class DSImpedanceConfig:
+    """Gains of :class:`DSImpedanceController`.
+
+    ``l0`` / ``l1`` [N s/m]: damping along the task direction / orthogonal
+    to it.  ``ds_gain`` [1/s]: the linear DS ``xd_dot = ds_gain (x* - x)``
+    (the paper's gain is 1).  ``max_speed`` [m/s]: ``|xd_dot|`` is clipped
+    to it (None: no clip).  ``max_force`` [N]: ``|F_u|`` clip (None: none).
+    ``orientation_stiffness`` [Nm/rad] / ``orientation_damping`` [Nm s/rad]:
+    the orientation PD.  ``passive``: use the energy tank; ``tank`` its
+    parameters.  ``min_speed`` [m/s]: basis hold threshold (1e-6)."""
+
+    l0: float = 150.0
+    l1: float = 150.0
+    ds_gain: float = 1.0
+    max_speed: float | None = None
+    max_force: float | None = None
+    orientation_stiffness: float = 5.0
+    orientation_damping: float = 0.5
+    passive: bool = False
+    tank: EnergyTank = field(default_factory=EnergyTank)
+    min_speed: float = MIN_SPEED
+
+
+@dataclass
+class ControlOutput:
+    """One controller update: ``force`` [N] / ``torque`` [Nm] to command,
+    the reference velocity ``xd_dot`` [m/s], the damping ``D`` [N s/m], the
+    tank level [J] (NaN without a tank) and the power the controller puts
+    into the arm ``F . v`` [W]."""
+
+    force: NDArray[np.float64]
+    torque: NDArray[np.float64]
+    xd_dot: NDArray[np.float64]
+    damping: NDArray[np.float64]
+    tank: float
+    power: float
+
+
+def rotation_error(R_desired: ArrayLike, R: ArrayLike) -> NDArray[np.float64]:
+    """Axis-angle vector [rad] of ``R_d R^T`` (world frame): the rotation
+    that takes the measured orientation to the desired one."""
+    E = np.asarray(R_desired, dtype=float) @ np.asarray(R, dtype=float).T
+    cos = max(-1.0, min(1.0, 0.5 * (np.trace(E) - 1.0)))
+    angle = math.acos(cos)
+    v = np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
+    if angle < 1e-9:
+        return 0.5 * v
+    if math.pi - angle < 1e-6:
+        # near pi: axis from the symmetric part
+        B = 0.5 * (E + np.eye(3))
+        axis = np.sqrt(np.clip(np.diag(B), 0.0, None))
+        k = int(np.argmax(axis))
+        axis = B[:, k] / max(axis[k], 1e-12)
+        return angle * axis / np.linalg.norm(axis)
+    return angle * v / (2.0 * math.sin(angle))
+
+
+class DSImpedanceController:
+    """DS-modulated impedance controller for one arm (see the module docstring).
+
+    Call :meth:`update` once per control cycle with the arm state and the
+    attractor ``target`` [m] (usually ``Upsilon(x_P)``); command the returned
+    force/torque through the arm backend.  ``gravity`` is an optional model
+    ``G(x)`` [N] added to the force (leave None when the backend compensates
+    gravity itself, as footpad's arm backends do)."""
+
+    def __init__(self, config: DSImpedanceConfig | None = None, *, gravity: GravityModel | None = None) -> None:
+        self.config = config if config is not None else DSImpedanceConfig()
+        c = self.config
+        self.damping = ModulatedDamping(c.l0, c.l1, min_speed=c.min_speed)
+        self.gravity = gravity
+        # a copy: two controllers built from one config never share a tank
+        self.tank: EnergyTank | None = dataclasses.replace(c.tank) if c.passive else None
+
+    def reference_velocity(self, x: ArrayLike, target: ArrayLike) -> NDArray[np.float64]:
+        """``xd_dot = ds_gain (target - x)`` [m/s], clipped to ``max_speed``."""
+        f = self.config.ds_gain * (np.asarray(target, dtype=float) - np.asarray(x, dtype=float))
+        vmax = self.config.max_speed
+        if vmax is not None:
+            n = float(np.linalg.norm(f))
+            if n > vmax:
+                f *= vmax / n
+        return f
+
+    def update(
+        self,
+        x: ArrayLike,
+        v: ArrayLike,
+        target: ArrayLike,
+        *,
+        dt: float,
+        R: ArrayLike | None = None,
+        w: ArrayLike | None = None,
+        R_desired: ArrayLike | None = None,
+        f_conservative: ArrayLike | None = None,
+    ) -> ControlOutput:
+        """One cycle.  ``x`` [m], ``v`` [m/s] end-effector position/velocity;
+        ``target`` [m] the DS attractor; ``dt`` [s] the cycle period (tank
+        integration).  With ``R``, ``w`` [rad/s] and ``R_desired`` the
+        orientation PD is added.  ``f_conservative`` [m/s]: the part of the
+        DS that is conservative (passive variant only; default none)."""
+        c = self.config
+        xv = np.asarray(x, dtype=float)
+        vv = np.asarray(v, dtype=float)
+        f = self.reference_velocity(xv, target)
+        D = self.damping.update(f)
+        force = -(D @ vv)
+        l0 = self.damping.l0
+        if self.tank is None:
+            force += l0 * f
+        else:
+            fc = np.zeros(3) if f_conservative is None else np.asarray(f_conservative, dtype=float)
+            fnc = f - fc
+            z = float(vv @ fnc)
+            tank = self.tank
+            force += l0 * fc + l0 * tank.beta_r(z) * fnc
+            sdot = tank.alpha() * float(vv @ D @ vv) - tank.beta_s(z) * l0 * z
+            tank.s = min(tank.s_max, max(0.0, tank.s + sdot * dt))
+        if self.gravity is not None:
+            force += np.asarray(self.gravity(xv), dtype=float)
+        if c.max_force is not None:
+            n = float(np.linalg.norm(force))
+            if n > c.max_force:
+                force *= c.max_force / n
+        torque = np.zeros(3)
+        if R is not None and R_desired is not None:
+            e = rotation_error(R_desired, R)
+            torque = c.orientation_stiffness * e
+            if w is not None:
+                torque -= c.orientation_damping * np.asarray(w, dtype=float)
+        return ControlOutput(force=force, torque=torque, xd_dot=f, damping=D.copy(),
+                             tank=self.tank.s if self.tank is not None else float("nan"),
+                             power=float(force @ vv))
+
+    def reset(self) -> None:
+        """Identity basis, full tank."""
+        self.damping.reset()
+        if self.tank is not None:
+            self.tank.reset()

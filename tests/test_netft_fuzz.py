@@ -1,0 +1,134 @@
+"""Fuzzing of the Net F/T decoders: RDT datagrams, RDT requests, READCALINFO replies, netftapi2.xml.
+
+Every input either decodes or raises the documented footpad error; the client's
+datagram path never raises and counts what it rejects."""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from footpad.drivers.netft import (
+    MAX_RECORDS_PER_DATAGRAM,
+    RECORD_SIZE,
+    NetFT,
+    RdtRecord,
+    decode_datagram,
+    decode_request,
+    encode_records,
+    encode_request,
+)
+from footpad.drivers.netft_cal import (
+    CalInfo,
+    decode_calinfo_reply,
+    encode_calinfo_reply,
+    parse_netftapi2_xml,
+)
+from footpad.errors import ProtocolError
+
+pytestmark = pytest.mark.timeout(60)
+
+u32 = st.integers(0, 2**32 - 1)
+i32 = st.integers(-(2**31), 2**31 - 1)
+records = st.builds(RdtRecord, u32, u32, u32, st.tuples(i32, i32, i32, i32, i32, i32))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.binary(max_size=2 * MAX_RECORDS_PER_DATAGRAM * RECORD_SIZE))
+def test_decode_datagram_random_bytes(data):
+    try:
+        recs = decode_datagram(data)
+    except ProtocolError as exc:
+        assert str(exc)
+        assert len(data) == 0 or len(data) % RECORD_SIZE or len(data) > MAX_RECORDS_PER_DATAGRAM * RECORD_SIZE
+    else:
+        assert len(recs) * RECORD_SIZE == len(data) and 1 <= len(recs) <= MAX_RECORDS_PER_DATAGRAM
+        # first record read independently with struct
+        assert recs[0].ft_sequence == int.from_bytes(data[4:8], "big")
+        assert recs[0].fx == int.from_bytes(data[12:16], "big", signed=True)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(records, min_size=1, max_size=MAX_RECORDS_PER_DATAGRAM))
+def test_records_round_trip(recs):
+    data = encode_records(recs)
+    assert len(data) == RECORD_SIZE * len(recs)
+    assert decode_datagram(data) == recs
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.binary(max_size=32))
+def test_decode_request_random(data):
+    try:
+        cmd, count = decode_request(data)
+    except ProtocolError:
+        assert len(data) != 8 or data[:2] != b"\x12\x34"
+    else:
+        assert encode_request(cmd, count) == data
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.one_of(st.binary(max_size=64),
+                 st.builds(lambda fu, tu, rest: b"\x12\x34" + bytes([fu, tu]) + rest,
+                           st.integers(0, 255), st.integers(0, 255), st.binary(min_size=20, max_size=20))))
+def test_decode_calinfo_random(data):
+    try:
+        info = decode_calinfo_reply(data)
+    except ProtocolError as exc:
+        assert str(exc)
+    else:
+        assert len(data) == 24 and data[:2] == b"\x12\x34"
+        assert 1 <= data[2] <= 6 and 1 <= data[3] <= 6
+        assert info.counts_per_force == struct.unpack("!I", data[4:8])[0] > 0
+        assert np.all(info.counts_per_si > 0)
+        assert encode_calinfo_reply(info) == data
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.one_of(
+    st.text(max_size=200),
+    st.builds(lambda cpf, cpt, fu, tu: f"<netft><cfgcpf>{cpf}</cfgcpf><cfgcpt>{cpt}</cfgcpt>"
+                                       f"<scfgfu>{fu}</scfgfu><scfgtu>{tu}</scfgtu></netft>",
+              st.one_of(st.integers(-5, 10**7), st.text(max_size=5)), st.integers(-5, 10**7),
+              st.sampled_from(["N", "lbf", "kN", "bogus", ""]), st.sampled_from(["Nm", "N-mm", "lbf-in", "x"])),
+))
+def test_parse_netftapi2_random(text):
+    try:
+        info = parse_netftapi2_xml(text)
+    except ProtocolError as exc:
+        assert str(exc)
+    else:
+        assert info.counts_per_force > 0 and info.counts_per_torque > 0
+
+
+@pytest.fixture(scope="module")
+def offline_client():
+    # calinfo given: nothing is contacted; the UDP socket is only connected (no traffic)
+    ft = NetFT("127.0.0.1", 9, calinfo=CalInfo(), full_scale=(80, 80, 240, 4, 4, 4))
+    yield ft
+    ft.close()
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.lists(st.one_of(st.binary(max_size=2000), st.lists(records, min_size=1, max_size=8).map(encode_records)),
+                max_size=6))
+def test_client_feed_never_raises(offline_client, datagrams):
+    ft = offline_client
+    ft.reset_stats()
+    bad = 0
+    nrec = 0
+    for d in datagrams:
+        ft.feed(d)
+        if len(d) == 0 or len(d) % RECORD_SIZE or len(d) > MAX_RECORDS_PER_DATAGRAM * RECORD_SIZE:
+            bad += 1
+        else:
+            nrec += len(d) // RECORD_SIZE
+    s = ft.stats
+    assert s.malformed == bad
+    assert s.records == nrec
+    assert s.datagrams == len(datagrams) - bad
+    assert s.dropped >= 0 and s.out_of_order <= nrec

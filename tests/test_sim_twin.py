@@ -1,0 +1,423 @@
+"""The pybullet twin (footpad.sim.twin.Twin) against the independent models.
+
+Reference values come from footpad.kinematics (closed form of eq. 4) and the
+Pinocchio model (footpad.dynamics); the twin runs pybullet's Featherstone
+solver on the URDF, so agreement is a real check, not a tautology.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from footpad import kinematics
+from footpad.dynamics import Dynamics
+from footpad.errors import CommandError, StateError
+from footpad.sim.foot import FootParams
+from footpad.sim.sensors import ForceTorqueSensor, IncrementalEncoder, Potentiometer, VelocityEstimator
+from footpad.sim.twin import SWITCH_TOLERANCE, Twin
+from footpad.spec import PlatformSpec
+
+pytestmark = pytest.mark.timeout(60)
+
+RIGHT = PlatformSpec.paper("right")
+LO = np.array(RIGHT.lower)
+HI = np.array(RIGHT.upper)
+
+
+def zero_gravity(spec: PlatformSpec) -> PlatformSpec:
+    return spec.replace(inertia=dataclasses.replace(spec.inertia, gravity=(0.0, 0.0, 0.0)))
+
+
+def five_dof(spec: PlatformSpec) -> PlatformSpec:
+    """All five joints motorised (the 5-DoF design); roll/yaw get the pitch drive."""
+    j = dataclasses.replace(spec.joints, actuated=(True,) * 5)
+    r = spec.ratings
+    nominal = r.nominal[:3] + (r.nominal[2],) * 2
+    peak = r.peak[:3] + (r.peak[2],) * 2
+    return spec.replace(joints=j, ratings=dataclasses.replace(r, nominal=nominal, peak=peak))
+
+
+@pytest.fixture
+def twin():
+    tw = Twin(RIGHT)
+    yield tw
+    tw.close()
+
+
+# ---------------------------------------------------------------- kinematics
+
+
+@pytest.fixture(scope="module")
+def shared_twin():
+    tw = Twin(RIGHT)
+    yield tw
+    tw.close()
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(0.0, 1.0), min_size=5, max_size=5))
+def test_tip_pose_matches_kinematics(shared_twin, u):
+    q = LO + (HI - LO) * np.array(u)
+    shared_twin.reset(q)
+    pos, R = shared_twin.tip_pose()
+    assert np.allclose(pos, kinematics.tip_position(q, RIGHT), atol=1e-6, rtol=0)
+    assert np.allclose(R, kinematics.forward(q, RIGHT)[:3, :3], atol=1e-6, rtol=0)
+
+
+def test_joint_state_is_what_reset_set(twin):
+    q = np.array([0.05, -0.1, 0.4, 0.2, -0.3])
+    twin.reset(q, dq0=np.array([0.1, 0, 0, 0, 0]))
+    assert np.array_equal(twin.q, q)
+    assert twin.dq[0] == 0.1
+
+
+# ------------------------------------------------------------------ dynamics
+
+
+@pytest.mark.parametrize("gravity", [False, True])
+def test_d2_force_accelerates_as_mass_matrix_says(gravity):
+    """a = M(q)^-1 (tau - g(q)) from Pinocchio against the twin.
+
+    First physics step from rest (semi-implicit Euler: dq_1 = a(q_0) dt, no
+    friction at rest): agreement to 1e-5 relative.  Over 20 ms: the twin
+    against an independent fine-step integration of the Pinocchio model
+    (with the same viscous friction): joint velocities within 2 % of the
+    largest (the twin's 1 ms step is first order)."""
+    spec = RIGHT if gravity else zero_gravity(RIGHT)
+    dyn = Dynamics(spec)
+    q = np.array([0.02, -0.03, 0.3, 0.1, -0.2])
+    tau = np.array([0.0, 8.0, 0.0, 0.0, 0.0])
+    expected = np.linalg.solve(dyn.mass_matrix(q), tau - dyn.gravity(q))
+    assert abs(expected[1]) > 1.0  # the push really accelerates d2
+    b = np.array(spec.joints.passive_friction)
+    with Twin(spec) as tw:
+        tw.reset(q)
+        tw.apply_effort(tau)
+        tw.step()
+        a1 = tw.dq / tw.dt
+        tw.step(19)
+        v_twin = tw.dq
+    assert np.allclose(a1, expected, rtol=0, atol=1e-5 * np.abs(expected).max())
+    # and it is not the naive "F / total moving mass" answer
+    naive = tau[1] / sum(link.mass for link in spec.inertia.links[1:])
+    assert abs(a1[1] - naive) > 0.05 * abs(naive)
+    # 20 ms, Pinocchio integrated with 0.05 ms semi-implicit Euler steps
+    qm, vm, h = q.copy(), np.zeros(5), 5e-5
+    for _ in range(400):
+        vm = vm + h * dyn.forward_dynamics(qm, vm, tau - b * vm)
+        qm = qm + h * vm
+    speed = np.abs(vm).max()
+    assert np.allclose(v_twin, vm, rtol=0, atol=0.02 * speed)
+
+
+def test_gravity_compensation_holds_five_dof_pedal():
+    """Every joint motorised: tau = g(q) from footpad.dynamics holds the
+    pedal within 1e-4 (m / rad) for 1 s; without it the pedal falls."""
+    spec = five_dof(RIGHT)
+    dyn = Dynamics(spec)
+    q0 = np.array([0.03, -0.05, 0.4, 0.15, -0.25])
+    with Twin(spec) as tw:
+        tw.reset(q0)
+        for _ in range(1000):
+            tw.apply_effort(dyn.gravity(tw.q))
+            tw.step()
+        drift = np.abs(tw.q - q0).max()
+        assert drift < 1e-4
+        tw.reset(q0)
+        tw.step(1000)
+        assert np.abs(tw.q - q0).max() > 1e-2
+
+
+def test_gravity_compensation_holds_paper_pedal_at_passive_rest():
+    """Paper platform (roll/yaw passive): find where the passive joints come
+    to rest under compensation of the actuated ones, restart there at rest,
+    and the pedal stays within 1e-4 (m / rad) for 1 s."""
+    dyn = Dynamics(RIGHT)
+    with Twin(RIGHT) as tw:
+        tw.reset(np.array([0.0, 0.0, 0.3, 0.1, 0.1]))
+        for _ in range(3000):  # settle
+            tw.apply_effort(dyn.gravity(tw.q))
+            tw.step()
+        q_rest = tw.q
+        tw.reset(q_rest)  # at rest: the slow friction-damped transients gone
+        for _ in range(1000):
+            tw.apply_effort(dyn.gravity(tw.q))
+            tw.step()
+        assert np.abs(tw.q - q_rest).max() < 1e-4
+
+
+def test_passive_friction_is_viscous():
+    """A passive joint spinning with no gravity slows as exp(-b t / I_eff)."""
+    spec = zero_gravity(RIGHT)
+    dyn = Dynamics(spec)
+    q = np.array([0.0, 0.0, 0.0, 0.1, 0.0])
+    with Twin(spec) as tw:
+        tw.reset(q, dq0=np.array([0.0, 0.0, 0.0, 0.0, 1.0]))
+        tw.step(50)
+        v = tw.dq[4]
+    # effective inertia seen by psi with every other joint free: 1 / (M^-1)_44
+    i_eff = 1.0 / np.linalg.inv(dyn.mass_matrix(q))[4, 4]
+    expected = np.exp(-RIGHT.joints.passive_friction[4] * 0.05 / i_eff)
+    assert v == pytest.approx(expected, rel=0.05)
+    assert v < 0.9  # friction acted
+
+
+# ------------------------------------------------------- actuators and stops
+
+
+def test_saturation_caps_effort(twin):
+    applied = twin.apply_effort([100.0, -100.0, 5.0, 0.0, 0.0])
+    k = RIGHT.drive.current_limit * RIGHT.drive.torque_constant
+    expected = np.array([k / RIGHT.drive.pulley_radius, -k / RIGHT.drive.pulley_radius, k * RIGHT.drive.pitch_reduction, 0, 0])
+    assert np.allclose(applied, expected)
+    assert np.allclose(twin.effort, expected)
+    assert twin.saturated.tolist() == [True, True, True, False, False]
+    assert twin.apply_effort([1.0, 0, 0, 0, 0]).tolist() == [1.0, 0, 0, 0, 0]
+    assert not twin.saturated.any()
+
+
+def test_saturated_effort_is_what_the_physics_feels():
+    spec = zero_gravity(RIGHT)
+    dyn = Dynamics(spec)
+    q = spec.center
+    with Twin(spec) as tw:
+        tw.reset(q)
+        tw.apply_effort([0.0, 1000.0, 0, 0, 0])
+        tw.step(2)
+        a = tw.dq / (2 * tw.dt)
+    capped = np.linalg.solve(dyn.mass_matrix(q), np.array([0, spec.max_effort()[1], 0, 0, 0]))
+    assert a[1] == pytest.approx(capped[1], rel=0.02)
+
+
+def test_passive_entries_are_ignored_by_the_plant(twin):
+    assert twin.apply_effort([0, 0, 0, 0.5, -0.5]).tolist() == [0.0] * 5
+
+
+@pytest.mark.parametrize("bad", [[np.nan, 0, 0, 0, 0], [0, np.inf, 0, 0, 0], [1, 2, 3], np.zeros((5, 1)), "abc"])
+def test_bad_effort_raises_and_applies_nothing(twin, bad):
+    twin.apply_effort([1.0, 2.0, 0.1, 0, 0])
+    with pytest.raises((CommandError, ValueError)):
+        twin.apply_effort(bad)
+    assert twin.effort.tolist() == [1.0, 2.0, 0.1, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_hard_stops_hold_against_peak_effort(twin, axis):
+    effort = np.zeros(5)
+    effort[axis] = twin.max_effort[axis]
+    twin.reset()
+    twin.apply_effort(effort)
+    twin.step(1500)
+    assert twin.q[axis] == pytest.approx(HI[axis], abs=1e-4)
+    twin.apply_effort(-effort)
+    twin.step(1500)
+    assert twin.q[axis] == pytest.approx(LO[axis], abs=1e-4)
+
+
+def test_passive_joints_rest_on_their_stops_not_through_them(twin):
+    twin.reset(np.array([0.0, 0.0, 0.0, 0.5, 0.0]))
+    twin.step(3000)
+    q = twin.q
+    assert np.all(q >= LO - 1e-4) and np.all(q <= HI + 1e-4)
+
+
+# ------------------------------------------------------------ limit switches
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_limit_switch_positions(twin, axis):
+    hm = RIGHT.homing
+    d, sp = hm.direction[axis], hm.switch_position[axis]
+    q = np.array(RIGHT.center)
+    q[axis] = sp - d * 10 * SWITCH_TOLERANCE  # just short of the switch
+    twin.reset(q)
+    assert not twin.limit_switches()[axis]
+    q[axis] = sp
+    twin.reset(q)
+    assert twin.limit_switches()[axis]
+    q[axis] = sp - d * 0.2 * (HI[axis] - LO[axis])
+    twin.reset(q)
+    assert not twin.limit_switches()[axis]
+
+
+def test_switches_only_on_switched_joints(twin):
+    for q in (LO, HI):
+        twin.reset(q)
+        sw = twin.limit_switches()
+        assert not sw[3] and not sw[4]
+
+
+@pytest.mark.parametrize("axis", [0, 1])
+def test_seek_effort_closes_the_switch_at_the_stop(twin, axis):
+    hm = RIGHT.homing
+    effort = np.zeros(5)
+    effort[axis] = hm.direction[axis] * hm.seek_effort[axis]
+    twin.reset()
+    twin.apply_effort(effort)
+    for _ in range(3000):
+        twin.step()
+        if twin.limit_switches()[axis]:
+            break
+    assert twin.limit_switches()[axis]
+    # closes within one period of travel of its position ...
+    assert twin.q[axis] == pytest.approx(hm.switch_position[axis], abs=abs(twin.dq[axis]) * twin.dt + 1e-6)
+    twin.step(500)  # ... and the stop there holds the joint
+    assert twin.limit_switches()[axis]
+    assert twin.q[axis] == pytest.approx(hm.switch_position[axis], abs=1e-4)
+
+
+# ------------------------------------------------------------------ the foot
+
+
+def test_foot_push_is_what_the_ft_sensor_reads():
+    """Pedal pinned on its stops by the motors; the foot pushes down 20 N.
+    At rest the sole spring carries exactly the leg force, and the F/T
+    sensor reads it (quantised to the Mini40 resolution)."""
+    with Twin(RIGHT) as tw:
+        tw.reset(HI)
+        tw.apply_effort(tw.max_effort)
+        push = np.array([3.0, -2.0, -20.0])
+        tw.foot.push(push)
+        tw.step(3000)
+        w = tw.wrench()
+        assert np.allclose(tw.foot.force, push, atol=0.05)
+        assert np.allclose(w[:3], push, atol=0.05)
+        assert np.allclose(w[3:], 0.0)
+        tw.foot.release()
+        tw.step()
+        assert np.allclose(tw.wrench(), 0.0)
+
+
+def test_foot_tracks_a_scripted_target():
+    with Twin(RIGHT, foot=FootParams(leg_stiffness=600.0)) as tw:
+        tw.reset(np.array([0.0, 0.0, 0.3, 0.0, 0.0]))
+        start = tw.tip
+        target = start + np.array([0.0, 0.0, -0.03])
+        tw.foot.track(lambda t: target)
+        tw.step(2000)
+        moved = tw.tip - start
+        assert moved[2] < -0.015  # the pedal went most of the way down
+        assert np.allclose(tw.wrench()[:3], tw.foot.force, atol=0.05)
+
+
+def test_ft_bias_and_noise_are_seeded():
+    a = Twin(RIGHT, seed=7, ft_noise=0.5, ft_bias=[1, 2, 3, 0, 0, 0])
+    b = Twin(RIGHT, seed=7, ft_noise=0.5, ft_bias=[1, 2, 3, 0, 0, 0])
+    c = Twin(RIGHT, seed=8, ft_noise=0.5, ft_bias=[1, 2, 3, 0, 0, 0])
+    try:
+        ra, rb, rc = [], [], []
+        for _ in range(400):
+            for tw, out in ((a, ra), (b, rb), (c, rc)):
+                tw.step()
+                out.append(tw.wrench())
+        ra, rb, rc = np.array(ra), np.array(rb), np.array(rc)
+        assert np.array_equal(ra, rb)
+        assert not np.array_equal(ra, rc)
+        assert np.allclose(ra.mean(axis=0)[:3], [1, 2, 3], atol=0.15)
+        assert np.std(ra[:, 0]) == pytest.approx(0.5, rel=0.15)
+        assert np.array_equal(a.wrench(), a.wrench())  # one sample per period
+    finally:
+        a.close(), b.close(), c.close()
+
+
+def test_left_twin_has_no_ft_sensor():
+    with Twin(PlatformSpec.paper("left")) as tw:
+        assert np.all(np.isnan(tw.wrench()))
+
+
+# ------------------------------------------------------------- independence
+
+
+def test_two_twins_share_nothing():
+    a, b = Twin(RIGHT), Twin(PlatformSpec.paper("left"))
+    try:
+        assert a.client != b.client
+        q = np.array([0.0, 0.0, 0.2, 0.1, 0.0])
+        a.reset(q)
+        b.reset(q)
+        a.apply_effort([10.0, 0, 0, 0, 0])
+        for _ in range(100):
+            a.step()
+            b.step()
+        assert a.q[0] > 0.005
+        assert abs(b.q[0]) < 1e-6  # no effort reached b
+        assert b.effort.tolist() == [0.0] * 5
+        a.close()
+        b.step(10)  # b still runs with a gone
+        assert b.t == pytest.approx(0.11)
+    finally:
+        a.close()
+        b.close()
+
+
+def test_same_inputs_same_trajectory():
+    runs = []
+    for _ in range(2):
+        with Twin(RIGHT, seed=3) as tw:
+            tw.foot.push([0.0, 1.0, -5.0])
+            for k in range(300):
+                tw.apply_effort([np.sin(k * 0.01), 0.5, 0.01, 0, 0])
+                tw.step()
+            runs.append(tw.q)
+    assert np.array_equal(runs[0], runs[1])
+
+
+def test_close_zeroes_effort_and_is_idempotent():
+    tw = Twin(RIGHT)
+    tw.apply_effort([5.0, 5.0, 0.2, 0, 0])
+    tw.close()
+    assert tw.effort.tolist() == [0.0] * 5
+    tw.close()
+    with pytest.raises(StateError):
+        tw.step()
+    with pytest.raises(StateError):
+        tw.apply_effort(np.zeros(5))
+
+
+# -------------------------------------------------------------- sensor units
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.floats(-0.2, 0.2), st.floats(-0.2, 0.2), st.sampled_from([1.0, -1.0]), st.integers(-10**6, 10**6))
+def test_encoder_quantises_to_its_scale(q_ref, q, sign, counts0):
+    scale = RIGHT.sensing.scale[1]
+    enc = IncrementalEncoder(scale, sign, power_up_position=0.01, power_up_counts=counts0)
+    raw = enc.read(q)
+    assert raw / (scale * sign) == pytest.approx(round(raw / (scale * sign)), abs=1e-6)  # whole counts
+    enc.reference(q_ref, 0.1465)
+    assert enc.read(q_ref) == pytest.approx(0.1465)
+    got = enc.read(q)
+    steps = (got - 0.1465) / scale
+    assert steps == pytest.approx(round(steps), abs=1e-6)
+    assert abs((got - 0.1465) - (q - q_ref)) <= scale * (1 + 1e-6)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.floats(-1.0, 1.5))
+def test_potentiometer_quantises_and_clips(q):
+    pot = Potentiometer(RIGHT.sensing.scale[3], RIGHT.sensing.adc_bits, RIGHT.center[3])
+    got = pot.read(q)
+    if pot.low <= q <= pot.low + pot.scale * 4095:
+        assert abs(got - q) <= 0.5 * pot.scale + 1e-12
+    code = (got - pot.low) / pot.scale
+    assert code == pytest.approx(round(code), abs=1e-6) and 0 <= round(code) <= 4095
+
+
+def test_velocity_estimator_converges_to_the_slope():
+    est = VelocityEstimator(dt=0.001)
+    v = None
+    for k in range(400):
+        v = est.update(np.full(5, 0.2 * k * 0.001))
+    assert np.allclose(v, 0.2, rtol=1e-3)
+
+
+def test_ft_quantises_and_clips():
+    ft = ForceTorqueSensor.from_spec(RIGHT, np.random.default_rng(0))
+    w = ft.measure(np.array([0.011, 0.0, 300.0, 0.0, 0.0, 0.0]))
+    assert w[0] == pytest.approx(0.02)
+    assert w[2] == RIGHT.force_sensor.full_scale[2] and ft.saturated
