@@ -23,8 +23,10 @@ description of the bench instead of repeating URLs::
     port = 49152
     side = "right"
 
-    [safety]                         # optional: passed to footpad.safety (see there)
+    [safety]                         # optional: footpad.safety.SafetyConfig fields, both sides
     watchdog_period = 0.05
+    [safety.right]                   # optional: per-side overrides
+    ramp_time = 1.0
 
     [telefunctioning]                # optional: preset for both sides, per-side overrides
     preset = "paper"
@@ -157,7 +159,9 @@ class TelefunctioningConfig:
 class Setup:
     """A whole bench, from :func:`load_setup`.  ``left`` / ``right`` are
     None when the file does not configure that side; ``safety`` is the raw
-    ``[safety]`` table (given to :func:`footpad.open` as ``safety=``)."""
+    ``[safety]`` table (validated; :meth:`safety_config` gives the
+    :class:`~footpad.safety.SafetyConfig` of a side, passed to
+    :func:`footpad.open` as ``safety=``)."""
 
     path: Path | None
     name: str = ""
@@ -189,27 +193,20 @@ class Setup:
             raise ConfigError(f"{where} has no [{side}] platform; configured: {', '.join(self.sides) or 'none'}")
         return cfg  # type: ignore[no-any-return]
 
-    def safety_config(self) -> Any:
-        """The ``[safety]`` table for :func:`footpad.open`'s ``safety=``: the
-        safety module's config object when it offers ``SafetyConfig.from_dict``,
-        else the plain dict (None when the table is empty)."""
-        if not self.safety:
+    def safety_config(self, side: str | None = None) -> Any:
+        """The :class:`footpad.safety.SafetyConfig` for ``side``: the
+        ``[safety]`` table's common keys with ``[safety.<side>]`` merged on top
+        (None when there is nothing to override, i.e. the spec-derived defaults)."""
+        table = _safety_table(self.safety, side)
+        if not table:
             return None
-        from . import safety as safety_module
-
-        cls = getattr(safety_module, "SafetyConfig", None)
-        if cls is not None and hasattr(cls, "from_dict"):
-            try:
-                return cls.from_dict(dict(self.safety))
-            except FootpadError as exc:
-                raise ConfigError(f"{self.path}: [safety]: {exc}") from None
-        return dict(self.safety)
+        return _safety_from_dict(table, lambda problem: ConfigError(f"{self.path}: safety: {problem}"))
 
     def open(self, side: str | None = None, **options: Any) -> "Platform":
         """Open the platform of ``side`` with its spec and the safety overrides."""
         cfg = self.platform(side)
         if "safety" not in options:
-            options["safety"] = self.safety_config()
+            options["safety"] = self.safety_config(cfg.side)
         return cfg.open(**options)
 
     def open_pair(self, **options: Any) -> "PlatformPair":
@@ -409,6 +406,21 @@ def _telefunctioning(ctx: _Ctx, value: Any) -> dict[str, TelefunctioningConfig]:
     return out
 
 
+def _safety_table(safety: dict[str, Any], side: str | None) -> dict[str, Any]:
+    common = {k: v for k, v in safety.items() if k not in SIDES}
+    per = safety.get(side, {}) if side is not None else {}
+    return {**common, **(per if isinstance(per, dict) else {})}
+
+
+def _safety_from_dict(table: dict[str, Any], error: Any) -> Any:
+    from .safety import SafetyConfig
+
+    try:
+        return SafetyConfig.from_dict(table)
+    except (FootpadError, TypeError, ValueError) as exc:
+        raise error(str(exc).removeprefix("safety: ")) from None
+
+
 def parse_setup(data: dict[str, Any], path: str | Path | None = None) -> Setup:
     """Build a :class:`Setup` from already-parsed TOML ``data`` (``path`` is
     used for messages and relative file names)."""
@@ -421,6 +433,12 @@ def parse_setup(data: dict[str, Any], path: str | Path | None = None) -> Setup:
     right = _platform(ctx, "right", data["right"]) if "right" in data else None
     sensor = _sensor(ctx, data["sensor"]) if "sensor" in data else None
     safety = dict(_table(ctx, data.get("safety", {}), "safety"))
+    for side in (None, *SIDES):
+        if side is not None and side in safety:
+            _table(ctx, safety[side], f"safety.{side}")
+        table = _safety_table(safety, side)
+        if table:
+            _safety_from_dict(table, lambda problem, side=side: ctx.fail("safety" + (f".{side}" if side else ""), problem))
     tele = _telefunctioning(ctx, data["telefunctioning"]) if "telefunctioning" in data else {}
     return Setup(path=ctx.path, name=name, left=left, right=right, sensor=sensor, safety=safety, telefunctioning=tele)
 
@@ -463,14 +481,14 @@ def resolve_target(
         setup = load_setup(config)
         for cfg in (setup.left, setup.right):
             if cfg is not None and cfg.url == url:
-                return url, cfg.spec, setup.safety_config()
-        return url, None, setup.safety_config()
+                return url, cfg.spec, setup.safety_config(cfg.side)
+        return url, None, setup.safety_config(side)
     if config is None:
         raise ConfigError("no platform given: pass a URL (e.g. sim://right, stm32:/dev/footpad-right?side=right) "
                           f"or --config SETUP.toml (or set ${ENV_VAR})")
     setup = load_setup(config)
     cfg = setup.platform(side)
-    return cfg.url, cfg.spec, setup.safety_config()
+    return cfg.url, cfg.spec, setup.safety_config(cfg.side)
 
 
 def resolve_url(url: str | None, config: str | Path | None = None, side: str | None = None) -> str:

@@ -171,15 +171,7 @@ def _tip_position_many(qv: NDArray[np.float64], g: Geometry) -> NDArray[np.float
             m = j - i
             qt, s, c, res, tmp = qt[:, :m], s[:, :m], c[:, :m], res[:, :m], tmp[:m]
         qt[...] = qv[i:j].T
-        mul(qt[2:], 0.5, out=s)
-        np.tan(s, out=s)  # s = t
-        mul(s, s, out=c)  # c = t^2
-        add(c, 1.0, out=res)
-        np.divide(1.0, res, out=res)  # res = 1 / (1 + t^2)
-        mul(s, res, out=s)
-        mul(s, 2.0, out=s)  # s = sin
-        sub(1.0, c, out=c)
-        mul(c, res, out=c)  # c = cos
+        _sincos_half_angle(qt[2:], s, c, res)
         st, sf, sp = s
         ct, cf, cp = c
         x, y, z = res
@@ -242,13 +234,46 @@ def jacobian(q: ArrayLike, spec: PlatformSpec | None = None, *, full: bool = Fal
         J = np.zeros((3, 5))
         _fill_jp(J, g.a3, g.d5, g.a6, st, ct, sf, cf, sp, cp)
         return J
-    th, ph, ps = qv[:, 2], qv[:, 3], qv[:, 4]
-    st, ct = np.sin(th), np.cos(th)
-    sf, cf = np.sin(ph), np.cos(ph)
-    sp, cp = np.sin(ps), np.cos(ps)
-    J = np.zeros((qv.shape[0], 3, 5))
-    _fill_jp(J.transpose(1, 2, 0), g.a3, g.d5, g.a6, st, ct, sf, cf, sp, cp)
-    return J
+    return _jacobian_many(qv, g)
+
+
+def _sincos_half_angle(angles: NDArray[np.float64], s: NDArray[np.float64], c: NDArray[np.float64],
+                       tmp: NDArray[np.float64]) -> None:
+    """sin and cos of ``angles`` into ``s`` and ``c`` from one ``tan(a/2)``
+    (``tmp`` is scratch of the same shape)."""
+    np.multiply(angles, 0.5, out=s)
+    np.tan(s, out=s)  # t
+    np.multiply(s, s, out=c)  # t^2
+    np.add(c, 1.0, out=tmp)
+    np.divide(1.0, tmp, out=tmp)  # 1 / (1 + t^2)
+    np.multiply(s, tmp, out=s)
+    np.multiply(s, 2.0, out=s)  # 2t / (1 + t^2)
+    np.subtract(1.0, c, out=c)
+    np.multiply(c, tmp, out=c)  # (1 - t^2) / (1 + t^2)
+
+
+def _jacobian_many(qv: NDArray[np.float64], g: Geometry) -> NDArray[np.float64]:
+    """J_p for (N, 5) rows, blockwise (see :func:`_tip_position_many`)."""
+    n = qv.shape[0]
+    out = np.empty((n, 3, 5))
+    if n == 0:
+        return out
+    m = min(_CHUNK, n)
+    ang = np.empty((3, m))
+    s = np.empty((3, m))
+    c = np.empty((3, m))
+    tmp = np.empty((3, m))
+    buf = np.zeros((3, 5, m))  # entries that are zero stay zero across blocks
+    for i in range(0, n, _CHUNK):
+        j = min(i + _CHUNK, n)
+        if j - i != m:
+            m = j - i
+            ang, s, c, tmp, buf = ang[:, :m], s[:, :m], c[:, :m], tmp[:, :m], buf[:, :, :m]
+        ang[...] = qv[i:j, 2:].T
+        _sincos_half_angle(ang, s, c, tmp)
+        _fill_jp(buf, g.a3, g.d5, g.a6, s[0], c[0], s[1], c[1], s[2], c[2])
+        out[i:j] = buf.transpose(2, 0, 1)
+    return out
 
 
 def _fill_jp(J, a3, d5, a6, st, ct, sf, cf, sp, cp):  # type: ignore[no-untyped-def]

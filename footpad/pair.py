@@ -62,10 +62,12 @@ class PlatformPair:
         return self.left.center(**kw), self.right.center(**kw)
 
     def step(self) -> None:
-        """Advance both by one control period (lockstep twins step together)."""
+        """Advance both by one control period.  Lockstep twins each advance
+        their physics; wall-clock backends keep an absolute tick schedule, so
+        the second call returns at once when the first already waited (and a
+        realtime twin must be stepped to advance at all)."""
         self.left.step()
-        if not (self.left.capabilities.lockstep is False and self.right.capabilities.lockstep is False):
-            self.right.step()
+        self.right.step()
 
     def close(self) -> None:
         """Close both (zero effort on each), even if one fails."""

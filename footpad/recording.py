@@ -569,35 +569,45 @@ def read_recording(
     sides: Iterable[str] | None = None,
     kinds: Iterable[str] | None = None,
 ) -> Iterator[Sample]:
-    """Yield the messages of a recording in the order they were written
-    (MCAP ``sequence``), decoded.  Filter by ``sides`` and ``kinds``.
-    Topics that are not footpad's are skipped."""
+    """Yield the messages of a recording in the order they were written,
+    decoded.  Filter by ``sides`` and ``kinds``; topics that are not
+    footpad's are skipped.
+
+    Streams (constant memory): the messages are read in file order, which is
+    write order for files made by :class:`Recorder` (it writes chunks
+    sequentially and numbers messages with the MCAP ``sequence``); a file whose
+    sequence numbers go backwards is reported as a :class:`RecordingError`."""
     want_sides = set(sides) if sides is not None else set(SIDES)
     want_kinds = set(kinds) if kinds is not None else set(KINDS)
     f, reader = _open_reader(path)
-    buffered: list[Sample] = []
+    last = -1
     try:
-        try:
-            for _schema, channel, message in reader.iter_messages(log_time_order=False):
-                sk = _kind_of(channel.topic)
-                if sk is None or sk[0] not in want_sides or sk[1] not in want_kinds:
-                    continue
-                try:
-                    obj = json.loads(message.data)
-                    value = _decode(sk[1], obj)
-                except (ValueError, KeyError, TypeError) as exc:
-                    raise RecordingError(f"{path}: message {message.sequence} on {channel.topic} is malformed: {exc}") from None
-                buffered.append(Sample(topic=channel.topic, side=sk[0], kind=sk[1], log_time=message.log_time,
-                                       sequence=message.sequence, value=value))
-        except RecordingError:
-            raise
-        except Exception as exc:
-            raise RecordingError(f"{path}: cannot read the MCAP data: {exc}") from None
+        messages = reader.iter_messages(log_time_order=False)
+        while True:
+            try:
+                item = next(messages, None)
+            except Exception as exc:
+                raise RecordingError(f"{path}: cannot read the MCAP data: {exc}") from None
+            if item is None:
+                return
+            _schema, channel, message = item
+            sk = _kind_of(channel.topic)
+            if sk is None:
+                continue
+            if message.sequence <= last:
+                raise RecordingError(f"{path}: message {message.sequence} on {channel.topic} is out of order "
+                                     f"(after {last}); not a footpad recording?")
+            last = message.sequence
+            if sk[0] not in want_sides or sk[1] not in want_kinds:
+                continue
+            try:
+                value = _decode(sk[1], json.loads(message.data))
+            except (ValueError, KeyError, TypeError) as exc:
+                raise RecordingError(f"{path}: message {message.sequence} on {channel.topic} is malformed: {exc}") from None
+            yield Sample(topic=channel.topic, side=sk[0], kind=sk[1], log_time=message.log_time,
+                         sequence=message.sequence, value=value)
     finally:
         f.close()
-    # chunks are written in order, but sort by sequence to be certain
-    buffered.sort(key=lambda s: s.sequence)
-    yield from buffered
 
 
 def recording_info(path: str | Path) -> RecordingInfo:

@@ -25,6 +25,7 @@ applied, ``limits_active`` what shaped it (``"peak:d2"``, ``"thermal:d2"``,
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 from typing import Any, Mapping
 
@@ -224,9 +225,15 @@ class SupervisedPlatform(Platform):
         return state
 
     def _fresh_state(self) -> PlatformState:
-        st = self._state if self._state is not None else self.inner.last_state
+        """The latest telemetry, with the backend's *current* mode and faults
+        (they change between samples: enable(), a fault latched since)."""
+        inner = self.inner
+        st = self._state if self._state is not None else inner.last_state
         if st is None:
-            st = self.inner.read()
+            st = inner.read()
+            self._state = st
+        if st.mode is not inner.mode or len(st.faults) != len(inner._faults):
+            st = dataclasses.replace(st, mode=inner.mode, faults=inner.faults)
             self._state = st
         return st
 

@@ -438,7 +438,8 @@ class Supervisor:
                             fade = 1.0 - p / m[i]
                             u = u * fade if fade > 0.0 else 0.0
                         w = -(k[i] * p + d[i] * dq[i])
-                        u += w
+                        if w < 0.0:
+                            u += w
                         limits.append("wall:" + self._names[i])
                     elif x < wlo[i]:
                         p = wlo[i] - x

@@ -416,7 +416,20 @@ def _check_finite(path: str, value: float) -> None:
         _fail(path, f"must be finite, got {value!r}")
 
 
+def _check_all_finite(obj: Any, path: str) -> None:
+    """Every float anywhere in the spec must be finite (names the field)."""
+    if dataclasses.is_dataclass(obj):
+        for f in fields(obj):
+            _check_all_finite(getattr(obj, f.name), f"{path}.{f.name}" if path else f.name)
+    elif isinstance(obj, tuple):
+        for i, v in enumerate(obj):
+            _check_all_finite(v, f"{path}[{i}]")
+    elif isinstance(obj, float):
+        _check_finite(path, obj)
+
+
 def _validate(spec: PlatformSpec) -> None:
+    _check_all_finite(spec, "")
     if spec.side not in ("left", "right"):
         _fail("side", f"expected 'left' or 'right', got {spec.side!r}")
     g = spec.geometry
@@ -463,6 +476,9 @@ def _validate(spec: PlatformSpec) -> None:
     for i, v in enumerate(spec.force_sensor.full_scale):
         if not v > 0:
             _fail(f"force_sensor.full_scale[{i}]", f"must be positive, got {v!r}")
+    for i, v in enumerate(spec.force_sensor.resolution):
+        if not v > 0:
+            _fail(f"force_sensor.resolution[{i}]", f"must be positive, got {v!r}")
     for i, link in enumerate(spec.inertia.links):
         if not link.mass >= 0:
             _fail(f"inertia.links[{i}].mass", f"must not be negative, got {link.mass!r} kg")
@@ -477,6 +493,8 @@ def _validate(spec: PlatformSpec) -> None:
             if not j.lower[i] <= h.switch_position[i] <= j.upper[i]:
                 _fail(f"homing.switch_position[{i}] ({JOINT_NAMES[i]})",
                       f"{h.switch_position[i]} lies outside the joint range [{j.lower[i]}, {j.upper[i]}]")
+            if h.pretravel[i] < 0:
+                _fail(f"homing.pretravel[{i}] ({JOINT_NAMES[i]})", f"must not be negative, got {h.pretravel[i]}")
             if not h.seek_effort[i] > 0:
                 _fail(f"homing.seek_effort[{i}] ({JOINT_NAMES[i]})", "must be positive for a joint with a switch")
             if not j.actuated[i]:

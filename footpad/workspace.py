@@ -36,9 +36,13 @@ gives every level, the Richardson extrapolation ``2 V(h) - V(2h)`` of the two
 finest levels as :attr:`WorkspaceReport.volume`, and as
 :attr:`WorkspaceReport.accuracy` the larger of the change of that
 extrapolation from the previous pair of levels and a tenth of the first
-order correction ``|V(h) - V(2h)|``.  On the paper's platform, levels of 8, 4
-and 2 mm take about 1-2 s together; see ``docs/kinematics.md`` for the
-figures.
+order correction ``|V(h) - V(2h)|``.
+
+Measured on the paper's platform (both sides share the geometry): 0.1993,
+0.1943, 0.1917 m^3 at 8, 4, 2 mm (0.1905 at 1 mm), extrapolated
+**0.1891 m^3, estimated error 3e-4 m^3** (0.15 %); an independent Monte Carlo
+membership estimate gives 0.1890 +- 0.0012 m^3.  The default levels take
+1-2 s.  The paper quotes 0.102 m^3; see ``docs/kinematics.md``.
 """
 
 from __future__ import annotations
@@ -329,8 +333,8 @@ def workspace_grid(spec: PlatformSpec | None = None, resolution: float = 0.005) 
 def _check_resolution(h: float) -> None:
     from .errors import CommandError
 
-    if not (isinstance(h, (int, float)) and math.isfinite(h) and 5e-4 <= h <= 0.05):
-        raise CommandError(f"workspace resolution must be within [0.0005, 0.05] m, got {h!r}")
+    if not (isinstance(h, (int, float)) and math.isfinite(h) and 1e-3 <= h <= 0.05):
+        raise CommandError(f"workspace resolution must be within [0.001, 0.05] m (voxel edge), got {h!r}")
 
 
 def workspace_report(
@@ -393,9 +397,10 @@ def workspace_volume(spec: PlatformSpec | None = None, resolutions: tuple[float,
     Computed from the forward kinematics (eq. 4) by a voxel Minkowski sum of
     the rotational image with the XY stroke rectangle at voxel edges
     ``resolutions`` (default 8, 4, 2 mm) and Richardson-extrapolated (see the
-    module docstring).  Numerical accuracy on the paper's platform: about
-    1e-3 m^3 (1 %); :func:`workspace_report` returns the error estimate of
-    each call.  Runs in about 1-2 s."""
+    module docstring).  Numerical accuracy: on the paper's platform the
+    result is 0.1891 m^3 with an estimated error of 3e-4 m^3 (0.15 %);
+    :func:`workspace_report` returns the error estimate of each call with
+    every level.  Runs in about 1-2 s."""
     return workspace_report(spec, resolutions).volume
 
 

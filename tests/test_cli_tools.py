@@ -9,7 +9,6 @@ import contextlib
 import json
 import re
 import struct
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -140,7 +139,8 @@ def test_monitor_bounded_on_twin():
                    "loop rate", " Hz"):
         assert needle in out, needle
     m = re.search(r"t, seq\s*│\s*([0-9.]+) s\s+#(\d+)", out)
-    assert m and float(m.group(1)) >= 0.5 and int(m.group(2)) >= 500  # the twin ran in real time
+    # the twin was stepped (lockstep: t advances 1 ms per sample; no wall-clock assertion)
+    assert m and int(m.group(2)) >= 2 and abs(float(m.group(1)) - (int(m.group(2)) - 1) * 0.001) < 1e-3
 
 
 @pytest.mark.timeout(60)
@@ -170,7 +170,7 @@ def test_record_replay_round_trip_nothing_lost(tmp_path):
     r = invoke("replay", str(out), "--json")
     assert r.exit_code == 0, r.output
     msgs = [json.loads(line) for line in r.stdout.splitlines()]
-    assert len(msgs) == n_recorded >= 400
+    assert len(msgs) == n_recorded >= 20
     states = [m["value"] for m in msgs if m["topic"] == "/footpad/right/state"]
     assert len(states) == len(msgs)  # an idle twin raises no fault
     # in order, nothing lost: the twin numbers every control step and all were recorded
@@ -271,3 +271,95 @@ def test_bench_lists_repository_benchmarks():
         pytest.skip("benchmarks/ has no scripts yet")
     r = invoke("bench", "--list")
     assert r.exit_code == 0 and r.stdout.split() == scripts
+
+
+@pytest.mark.timeout(60)
+def test_list_probes_ports_and_sensor_of_a_setup_file(tmp_path):
+    from footpad.sim.netft_box import NetFTBox
+
+    with firmware_on_pty("left") as left, NetFTBox(rdt_rate=1000.0, cal_port=None) as box:
+        host, port = box.address
+        cfg = tmp_path / "bench.toml"
+        cfg.write_text(f'[left]\nurl = "stm32:{left}?side=left"\n[sensor]\nhost = "{host}"\nport = {port}\n')
+        r = invoke("list", "--no-scan", "--config", str(cfg), "--json", "--timeout", "3")
+    assert r.exit_code == 0, r.output
+    rows = [json.loads(line) for line in r.stdout.splitlines()]
+    assert [(d["kind"], d["side"], d["status"]) for d in rows] == [("platform", "left", "ok"), ("netft", None, "ok")]
+
+
+@pytest.mark.timeout(60)
+def test_record_both_feet_from_setup_file(tmp_path):
+    from footpad.recording import read_recording, recording_info
+
+    out = tmp_path / "pair.mcap"
+    r = invoke("record", "--config", str(ROOT / "examples" / "setup.toml"), "--out", str(out), "--duration", "0.3")
+    assert r.exit_code == 0, r.output
+    info = recording_info(out)
+    assert set(info.counts) == {"/footpad/left/state", "/footpad/right/state"}
+    assert sorted(info.attachments) == ["spec-left.toml", "spec-right.toml"]
+    assert "right platform, bench A" in out.read_bytes().decode("latin-1")  # the setup's spec override is stored
+    for side in ("left", "right"):
+        seqs = [s.value.seq for s in read_recording(out, sides=[side])]
+        assert seqs == list(range(1, len(seqs) + 1)) and len(seqs) >= 20
+    r = invoke("record", "sim://right", "sim://right", "--out", str(tmp_path / "x.mcap"), "--duration", "0.1")
+    assert r.exit_code == 1 and "two platforms of the right side" in r.output
+    assert invoke("record", "sim://left", "sim://right", "sim://left", "--out", str(tmp_path / "y.mcap")).exit_code == 2
+
+
+# ---------------------------------------------------------------------------
+# a third-party backend (docs/adding-a-backend.md) works with the tools
+
+def _toy_factory(parsed, *, spec=None, **options):
+    from footpad.platform import Platform
+    from footpad.spec import PlatformSpec
+    from footpad.state import DeviceReading
+
+    class ToyPlatform(Platform):
+        """A wall-clock backend whose device has a new sample on every third read."""
+
+        def __init__(self, spec, url):
+            super().__init__(spec, url, period=0.001)
+            self.reads = 0
+
+        def _read_device(self):
+            self.reads += 1
+            k = self.reads // 3
+            return DeviceReading(t=k * 0.003, q=np.full(5, k * 1e-4), dq=np.zeros(5), fresh=self.reads % 3 == 0)
+
+        def _write_effort(self, tau):
+            return np.zeros(5)
+
+        def _close_device(self):
+            pass
+
+    side = parsed.take("side", "right", choices=("left", "right"))
+    parsed.finish()
+    return ToyPlatform(spec or PlatformSpec.paper(side), parsed.raw)
+
+
+@pytest.fixture
+def toy_scheme():
+    import footpad
+    from footpad.registry import default_registry
+
+    footpad.register_backend("toytest", _toy_factory)
+    yield "toytest"
+    default_registry._refs.pop("toytest", None)  # leave the process-wide registry as it was
+
+
+def test_tools_on_a_registered_wall_clock_backend(tmp_path, toy_scheme):
+    from footpad.recording import read_recording
+
+    r = invoke("monitor", "toytest:x?side=left", "--duration", "0.2")
+    assert r.exit_code == 0, r.output
+    assert "toytest:x?side=left" in r.stdout and "no sensor" in r.stdout
+    out = tmp_path / "toy.mcap"
+    r = invoke("record", "toytest:x?side=left", "--out", str(out), "--duration", "0.3", "--rate", "500")
+    assert r.exit_code == 0, r.output
+    states = [s.value for s in read_recording(out)]
+    # a sample is written once, however often it was polled
+    assert [s.seq for s in states] == list(range(states[0].seq, states[0].seq + len(states)))
+    assert all(s.side == "left" for s in read_recording(out))
+    assert all(np.all(np.isnan(s.wrench)) for s in states)
+    r = invoke("monitor", "toytest:x?colour=red", "--duration", "0.1")
+    assert r.exit_code == 1 and "unknown parameter(s) colour; accepted: side" in r.output

@@ -127,3 +127,43 @@ def test_resolve_url(tmp_path, monkeypatch):
         resolve_url(None, None)
     monkeypatch.setenv("FOOTPAD_CONFIG", str(cfg))
     assert resolve_url(None, None, "right") == "sim://right?homed=1"
+
+
+def test_safety_overrides_validated_and_per_side(tmp_path):
+    from footpad.safety import SafetyConfig
+
+    p = write(tmp_path, """
+[right]
+url = "sim://right"
+[safety]
+watchdog_period = 0.05
+[safety.right]
+ramp_time = 1.5
+""")
+    setup = load_setup(p)
+    right = setup.safety_config("right")
+    assert isinstance(right, SafetyConfig) and right.watchdog_period == 0.05 and right.ramp_time == 1.5
+    assert setup.safety_config("left").ramp_time == SafetyConfig().ramp_time
+    assert parse_setup({}).safety_config("left") is None
+    _, _, safety = resolve_target(None, p, None)
+    assert safety == right
+    with pytest.raises(ConfigError, match=r"safety: unknown key\(s\) watchdog;"):
+        load_setup(write(tmp_path, "[safety]\nwatchdog = 1\n", "bad.toml"))
+    with pytest.raises(ConfigError, match=r"safety\.left: .*wall_margin"):
+        load_setup(write(tmp_path, "[safety.left]\nwall_margin = [1, 2]\n", "bad2.toml"))
+
+
+def test_setup_opens_the_twin_with_spec_and_safety(tmp_path):
+    p = write(tmp_path, """
+[right]
+url = "sim://right?homed=1"
+spec = "right"
+[right.spec_overrides]
+name = "bench twin"
+[safety]
+watchdog_period = 0.2
+""")
+    with load_setup(p).open() as platform:
+        assert platform.spec.name == "bench twin"
+        state = platform.read()
+        assert state.homed.all()

@@ -253,3 +253,13 @@ def test_lazy_workspace_exports() -> None:
     assert kin.WorkspaceReport is workspace.WorkspaceReport
     with pytest.raises(AttributeError):
         kin.no_such_name  # noqa: B018
+
+
+def test_vectorised_jacobian_across_block_boundaries() -> None:
+    rng = np.random.default_rng(8)
+    n = kin._CHUNK + 77
+    Q = rng.uniform(-4, 4, (n, 5))
+    J = kin.jacobian(Q, RIGHT)
+    for i in np.r_[0, kin._CHUNK - 1, kin._CHUNK, n - 1, rng.integers(0, n, 100)]:
+        np.testing.assert_allclose(J[i], kin.jacobian(Q[i], RIGHT), rtol=0, atol=1e-15)
+    assert kin.jacobian(np.empty((0, 5)), RIGHT).shape == (0, 3, 5)

@@ -30,7 +30,9 @@ def wait_until(pred, timeout: float = 3.0, what: str = "condition") -> None:
 
 @pytest.fixture
 def box():
-    b = NetFTBox(rdt_rate=1000.0, http_port=0)
+    # max_lag large: a starved box thread bursts late records instead of skipping them,
+    # so drop counts stay exact on a loaded machine
+    b = NetFTBox(rdt_rate=1000.0, http_port=0, max_lag=30.0)
     yield b
     b.close()
 
@@ -159,7 +161,7 @@ def test_sample_count_stream(box):
 
 
 def test_buffered_streaming():
-    with NetFTBox(rdt_rate=2000.0, buffer_size=5) as box:
+    with NetFTBox(rdt_rate=2000.0, buffer_size=5, max_lag=30.0) as box:
         box.wrench = (0, 0, 5.0, 0, 0, 0)
         with client(box) as ft:
             ft.start(buffered=True)
@@ -168,8 +170,9 @@ def test_buffered_streaming():
             st = ft.stats
             assert st.records == 5 * st.datagrams
             assert st.dropped == 0 and st.malformed == 0
-            assert ft.read().wrench[2] == pytest.approx(5.0)
+            wait_until(lambda: not box.streaming, what="box to stop")
             assert box.stats.records_sent == 5 * box.stats.datagrams_sent
+            assert ft.read().wrench[2] == pytest.approx(5.0)  # not streaming: a single sample
 
 
 def test_close_sends_stop(box):
@@ -189,13 +192,21 @@ def test_one_client_at_a_time(box):
         a.read()
         b.start()
         b.read()
-        assert box.client == b._sock.getsockname()
-        n = a.stats.records
-        time.sleep(0.05)
+        assert box.client == b.local_address
+
+        def quiet(ft: NetFT) -> bool:  # no new record for 3 polls of 20 ms
+            n = ft.stats.records
+            for _ in range(3):
+                time.sleep(0.02)
+                if ft.stats.records != n:
+                    return False
+            return True
+
+        wait_until(lambda: quiet(a), what="a to stop receiving")
         ra = a.stats.records
-        time.sleep(0.05)
+        rb = b.stats.records
+        wait_until(lambda: b.stats.records >= rb + 20, what="b to keep receiving")
         assert a.stats.records == ra  # the box now serves b only
-        assert ra >= n
         a.stop()  # stop from a stops the stream (as on the real box)
         b.stop()
 
@@ -252,7 +263,7 @@ def test_drop_counting_realtime(box):
 
 
 def test_drop_counting_buffered_fixed_stride():
-    with NetFTBox(rdt_rate=7000.0, buffer_size=4) as box:
+    with NetFTBox(rdt_rate=7000.0, buffer_size=4, max_lag=30.0) as box:
         with client(box, ft_stride=1) as ft:
             ft.start(buffered=True)
             wait_until(lambda: ft.stats.datagrams >= 10, what="10 datagrams")
@@ -329,8 +340,9 @@ def test_malformed_datagrams_are_counted(box):
         st = ft.stats
         assert st.malformed == 7
         assert st.out_of_order == 1
-        assert ft.streaming
+        assert ft.streaming and ft.receiving
         ft.stop()
+        assert not ft.receiving
 
 
 def test_no_box_times_out_cleanly():

@@ -132,3 +132,42 @@ def test_client_feed_never_raises(offline_client, datagrams):
     assert s.records == nrec
     assert s.datagrams == len(datagrams) - bad
     assert s.dropped >= 0 and s.out_of_order <= nrec
+
+
+@pytest.fixture(scope="module")
+def live_pair():
+    import time
+
+    from footpad.sim.netft_box import NetFTBox
+
+    box = NetFTBox(rdt_rate=1000.0)
+    ft = NetFT(*box.address, cal_port=box.cal_address[1], timeout=1.0)
+    ft.start(sample_count=1)  # the box learns the client's address; the receiver keeps running
+    deadline = time.monotonic() + 3.0
+    while ft.stats.records < 1 and time.monotonic() < deadline:
+        time.sleep(0.005)
+    yield box, ft
+    ft.close()
+    box.close()
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.lists(st.one_of(st.binary(max_size=1500),
+                          st.lists(records, min_size=1, max_size=4).map(encode_records)), min_size=1, max_size=4))
+def test_receiver_over_udp_survives_random_datagrams(live_pair, datagrams):
+    import time
+
+    box, ft = live_pair
+    before = ft.stats
+    for d in datagrams:
+        box.inject(d)
+    bad = sum(1 for d in datagrams if len(d) == 0 or len(d) % RECORD_SIZE)
+    deadline = time.monotonic() + 3.0
+    while True:
+        s = ft.stats
+        if s.malformed + s.datagrams - before.malformed - before.datagrams >= len(datagrams):
+            break
+        assert time.monotonic() < deadline, "receiver stopped processing datagrams"
+        time.sleep(0.002)
+    assert s.malformed - before.malformed == bad
+    assert ft.streaming and ft.receiving

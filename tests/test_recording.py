@@ -257,3 +257,47 @@ def test_errors(tmp_path):
             rec.write_arm("left", t=0, position=[0, 0, 0], velocity=[0, 0, 0], colour=[1])
     with pytest.raises(RecordingError, match="closed"):
         rec.write_state("left", PlatformState())
+
+
+def test_attach_records_every_cycle_of_a_twin(tmp_path):
+    import footpad
+
+    path = tmp_path / "attach.mcap"
+    with footpad.open("sim://right?homed=1") as p, Recorder(path) as rec:
+        hook = rec.attach(p)
+        truth = []
+        for _ in range(20):
+            p.step()
+            truth.append(p.read())
+        p.remove_cycle_hook(hook)
+        p.step()  # no longer recorded
+    back = [s.value for s in read_recording(path)]
+    assert [s.seq for s in back] == [s.seq for s in truth]
+    assert all(a.q.tobytes() == b.q.tobytes() and a.t == b.t for a, b in zip(back, truth))
+
+
+def test_foreign_and_malformed_messages(tmp_path):
+    from mcap.writer import Writer
+
+    def raw(path, messages):
+        with open(path, "wb") as f:
+            w = Writer(f)
+            w.start()
+            sid = w.register_schema(name="x", encoding="jsonschema", data=b"{}")
+            chans = {}
+            for topic, seq, data in messages:
+                if topic not in chans:
+                    chans[topic] = w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
+                w.add_message(channel_id=chans[topic], log_time=seq, data=data, publish_time=seq, sequence=seq)
+            w.finish()
+
+    good = json.dumps({"side": "left", "t": 0.5, "mode": "idle", "faults": []}).encode()
+    raw(tmp_path / "foreign.mcap", [("/camera/image", 1, b"{}"), ("/footpad/left/faults", 2, good)])
+    (only,) = read_recording(tmp_path / "foreign.mcap")  # other topics are skipped
+    assert only.kind == "faults" and only.value.t == 0.5
+    raw(tmp_path / "bad.mcap", [("/footpad/left/faults", 1, b"{not json")])
+    with pytest.raises(RecordingError, match="malformed"):
+        list(read_recording(tmp_path / "bad.mcap"))
+    raw(tmp_path / "order.mcap", [("/footpad/left/faults", 5, good), ("/footpad/left/faults", 3, good)])
+    with pytest.raises(RecordingError, match="out of order"):
+        list(read_recording(tmp_path / "order.mcap"))

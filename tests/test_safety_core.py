@@ -55,7 +55,13 @@ def step(draw, vel_scale=0.9, events=True):
     dq = np.zeros(5)
     for i in ACT:
         span = HI[i] - LO[i]
-        q[i] = draw(st.floats(LO[i] - 0.02 * span, HI[i] + 0.02 * span))
+        zone = draw(st.sampled_from(["any", "upper", "lower"]))  # walls get half of the samples
+        if zone == "any":
+            q[i] = draw(st.floats(LO[i] - 0.02 * span, HI[i] + 0.02 * span))
+        elif zone == "upper":
+            q[i] = draw(st.floats(HI[i] - 1.5 * MARGIN[i], HI[i] + 0.2 * MARGIN[i]))
+        else:
+            q[i] = draw(st.floats(LO[i] - 0.2 * MARGIN[i], LO[i] + 1.5 * MARGIN[i]))
         scale = 1.5 if fast else vel_scale
         dq[i] = draw(st.floats(-scale * VTHR[i], scale * VTHR[i]))
     req = np.zeros(5)

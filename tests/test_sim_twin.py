@@ -274,20 +274,35 @@ def test_seek_effort_closes_the_switch_at_the_stop(twin, axis):
 # ------------------------------------------------------------------ the foot
 
 
-def test_foot_push_is_what_the_ft_sensor_reads():
-    """Pedal pinned on its stops by the motors; the foot pushes down 20 N.
-    At rest the sole spring carries exactly the leg force, and the F/T
-    sensor reads it (quantised to the Mini40 resolution)."""
-    with Twin(RIGHT) as tw:
-        tw.reset(HI)
-        tw.apply_effort(tw.max_effort)
-        push = np.array([3.0, -2.0, -20.0])
+def test_foot_force_acts_at_the_tip_and_is_what_the_ft_reads():
+    """5-DoF variant held by a stiff joint PD plus gravity compensation; the
+    foot pushes.  At rest: the sole spring carries the leg force, the F/T
+    sensor reads it (Mini40 resolution), and the motors balance it through
+    the tip Jacobian, ``g(q) - tau = J_p(q)^T F`` (pybullet applies the
+    force at the tip, with the sign "force on the pedal")."""
+    spec = five_dof(RIGHT)
+    dyn = Dynamics(spec)
+    q0 = np.array([0.02, -0.04, 0.3, 0.1, -0.1])
+    kp = np.array([3000.0, 3000.0, 30.0, 30.0, 30.0])
+    kd = np.array([60.0, 60.0, 0.6, 0.3, 0.3])
+    push = np.array([0.3, -0.3, -1.0])
+    with Twin(spec) as tw:
+        tw.reset(q0)
         tw.foot.push(push)
-        tw.step(3000)
+        tau = np.zeros(5)
+        for _ in range(1500):
+            q, dq = tw.q, tw.dq
+            tau = tw.apply_effort(dyn.gravity(q) + kp * (q0 - q) - kd * dq)
+            tw.step()
+        assert not tw.saturated.any()
+        assert np.abs(tw.dq).max() < 1e-4  # at rest
+        F = tw.foot.force
+        assert np.allclose(F, push, atol=1e-3)
         w = tw.wrench()
-        assert np.allclose(tw.foot.force, push, atol=0.05)
-        assert np.allclose(w[:3], push, atol=0.05)
+        assert np.allclose(w[:3], F, atol=0.5 * np.array(RIGHT.force_sensor.resolution[:3]) + 1e-9)
         assert np.allclose(w[3:], 0.0)
+        J = kinematics.jacobian(tw.q, spec)
+        assert np.allclose(dyn.gravity(tw.q) - tau, J.T @ F, atol=2e-3)
         tw.foot.release()
         tw.step()
         assert np.allclose(tw.wrench(), 0.0)
@@ -334,19 +349,27 @@ def test_left_twin_has_no_ft_sensor():
 
 
 def test_two_twins_share_nothing():
+    """A right twin driven hard next to a left twin: the left one moves
+    exactly as a left twin alone does, and survives the right one closing."""
+    q = np.array([0.0, 0.0, 0.2, 0.1, 0.0])
+    with Twin(PlatformSpec.paper("left")) as alone:
+        alone.reset(q)
+        alone.step(100)
+        reference = alone.q
     a, b = Twin(RIGHT), Twin(PlatformSpec.paper("left"))
     try:
         assert a.client != b.client
-        q = np.array([0.0, 0.0, 0.2, 0.1, 0.0])
         a.reset(q)
         b.reset(q)
         a.apply_effort([10.0, 0, 0, 0, 0])
+        a.foot.push([0, 0, -10.0])
         for _ in range(100):
             a.step()
             b.step()
         assert a.q[0] > 0.005
-        assert abs(b.q[0]) < 1e-6  # no effort reached b
+        assert np.array_equal(b.q, reference)
         assert b.effort.tolist() == [0.0] * 5
+        assert np.all(np.isnan(b.wrench())) and np.all(np.isfinite(a.wrench()))
         a.close()
         b.step(10)  # b still runs with a gone
         assert b.t == pytest.approx(0.11)
@@ -421,3 +444,17 @@ def test_ft_quantises_and_clips():
     w = ft.measure(np.array([0.011, 0.0, 300.0, 0.0, 0.0, 0.0]))
     assert w[0] == pytest.approx(0.02)
     assert w[2] == RIGHT.force_sensor.full_scale[2] and ft.saturated
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(-1.5, 1.5), min_size=5, max_size=5), st.lists(st.integers(-5000, 5000), min_size=5, max_size=5))
+def test_joint_sensors_fast_path_matches_the_sensor_classes(q, counts):
+    from footpad.sim.sensors import JointSensors
+
+    q0 = np.array(RIGHT.center)
+    js = JointSensors(RIGHT, q0, 0.001, tuple(counts))
+    js.reference(1, 0.01, 0.175)
+    js.sample(list(q))
+    assert np.array_equal(js.measured(), js.read(q))
+    enc = IncrementalEncoder(RIGHT.sensing.scale[0], RIGHT.sensing.sign[0], q0[0], counts[0])
+    assert js.measured()[0] == enc.read(q[0])

@@ -264,3 +264,100 @@ def test_derived_values() -> None:
     m = r.max_effort()
     assert m[1] == pytest.approx(6.0 * 0.0302 / 0.00915)  # ~19.8 N at I_max
     assert JOINT_NAMES == ("d1", "d2", "theta", "phi", "psi")
+
+
+# ---------------------------------------------------------------------------
+# fuzz: any corruption of a valid spec is a SpecError, never another exception
+# ---------------------------------------------------------------------------
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+def _leaves(obj, path=()):  # type: ignore[no-untyped-def]
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            yield from _leaves(v, path + (k,))
+    elif isinstance(obj, list):
+        for i, v in enumerate(obj):
+            yield from _leaves(v, path + (i,))
+    yield path
+
+
+_PATHS = [p for p in _leaves(PlatformSpec.paper("right").to_dict()) if p]
+
+_values = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-10**6, 10**6),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=5),
+    st.lists(st.floats(-1, 1), max_size=6),
+    st.dictionaries(st.text(max_size=3), st.integers(), max_size=2),
+)
+
+
+def _set(data, path, value):  # type: ignore[no-untyped-def]
+    for k in path[:-1]:
+        data = data[k]
+    data[path[-1]] = value
+
+
+def _path_text(path) -> str:  # type: ignore[no-untyped-def]
+    out = ""
+    for k in path:
+        out += f"[{k}]" if isinstance(k, int) else (f".{k}" if out else k)
+    return out
+
+
+@settings(max_examples=300, deadline=None)
+@given(path=st.sampled_from(_PATHS), value=_values)
+def test_corrupted_spec_is_refused_cleanly(path, value) -> None:  # type: ignore[no-untyped-def]
+    data = _data()
+    _set(data, path, value)
+    try:
+        spec = PlatformSpec.from_dict(data)
+    except SpecError as exc:
+        assert str(exc).split(":")[0], exc
+    else:
+        assert isinstance(spec, PlatformSpec)
+
+
+@settings(max_examples=100, deadline=None)
+@given(path=st.sampled_from([p for p in _PATHS if isinstance(p[-1], str)]))
+def test_every_missing_key_is_named(path) -> None:  # type: ignore[no-untyped-def]
+    data = _data()
+    parent = data
+    for k in path[:-1]:
+        parent = parent[k]
+    if path[-1] == "name":  # the only field with a default
+        return
+    del parent[path[-1]]
+    with pytest.raises(SpecError, match="missing field") as info:
+        PlatformSpec.from_dict(data)
+    assert _path_text(path) in str(info.value)
+
+
+
+
+def _float_paths():  # type: ignore[no-untyped-def]
+    data = _data()
+    out = []
+    for p in _PATHS:
+        v = data
+        for k in p:
+            v = v[k]
+        if isinstance(v, float):
+            out.append(p)
+    return out
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
+@settings(max_examples=40, deadline=None)
+@given(path=st.sampled_from(_float_paths()))
+def test_non_finite_anywhere_is_refused(path, bad: float) -> None:  # type: ignore[no-untyped-def]
+    data = _data()
+    _set(data, path, bad)
+    with pytest.raises(SpecError) as info:
+        PlatformSpec.from_dict(data)
+    assert _path_text(path) in str(info.value) and "finite" in str(info.value)

@@ -155,3 +155,27 @@ def test_tip_resolution_worst_bounds_the_centre(report: ws.WorkspaceReport) -> N
     assert w.per_joint[:2] == pytest.approx(RIGHT.sensing.scale[:2])
     names = [name for name, _ in report.rows()]
     assert any("volume" in n for n in names)
+
+
+def test_broadcast_image_equals_tip_position() -> None:
+    """The workspace sampler's broadcast eq. (4) equals tip_position on the same grid."""
+    lo, hi = np.asarray(RIGHT.lower[2:]), np.asarray(RIGHT.upper[2:])
+    n = (7, 5, 6)
+    img = ws._image(lo, hi, n, RIGHT)
+    axes = [np.linspace(a, b, k) for a, b, k in zip(lo, hi, n)]
+    A = np.stack([m.ravel() for m in np.meshgrid(*axes, indexing="ij")], axis=1)
+    Q = np.zeros((len(A), 5))
+    Q[:, 2:] = A
+    np.testing.assert_allclose(img, kin.tip_position(Q, RIGHT), rtol=0, atol=1e-15)
+
+
+def test_fold_surface_is_psi_zero() -> None:
+    """The method's assumption: det of the rotational Jacobian vanishes on psi = 0
+    and has the sign of psi elsewhere inside the limits."""
+    rng = np.random.default_rng(5)
+    lo, hi = np.asarray(RIGHT.lower), np.asarray(RIGHT.upper)
+    Q = lo + (hi - lo) * rng.random((20_000, 5))
+    det = np.linalg.det(kin.jacobian(Q, RIGHT)[:, :, 2:])
+    assert np.all(np.sign(det) == np.sign(Q[:, 4]))
+    Q[:, 4] = 0.0
+    assert np.abs(np.linalg.det(kin.jacobian(Q, RIGHT)[:, :, 2:])).max() < 1e-15

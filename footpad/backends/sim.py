@@ -46,7 +46,7 @@ from ..errors import CommandError, URLError
 from ..platform import Platform
 from ..registry import ParsedURL
 from ..spec import JOINT_NAMES, N_JOINTS, PlatformSpec
-from ..state import Capabilities, DeviceReading
+from ..state import Capabilities, DeviceReading, Mode
 from ..sim.foot import Foot, FootParams
 from ..sim.sensors import JointSensors
 from ..sim.twin import Twin
@@ -88,7 +88,14 @@ class SimPlatform(Platform):
         )
         self.realtime = bool(realtime)
         self._true_velocity = velocity == "true"
-        self.twin = Twin(spec, dt=dt, substeps=substeps, gui=gui, seed=seed, q0=q0, ft_noise=noise, ft_bias=ft_bias, foot=foot)
+        try:
+            self.twin = Twin(
+                spec, dt=dt, substeps=substeps, gui=gui, seed=seed, q0=q0, ft_noise=noise, ft_bias=ft_bias, foot=foot
+            )
+        except BaseException:
+            self._mode = Mode.CLOSED  # nothing to zero: no plant was created
+            self._finalizer.detach()
+            raise
         counts = (0,) * N_JOINTS if power_up_counts is None else tuple(int(c) for c in np.asarray(power_up_counts).reshape(N_JOINTS))
         self.sensors = JointSensors(spec, self.twin.q, dt, counts)
         if homed:
@@ -96,11 +103,10 @@ class SimPlatform(Platform):
             for i in range(N_JOINTS):
                 if spec.joints.actuated[i]:
                     self.sensors.reference(i, q[i], q[i])
-        self._measured = self.sensors.read(self.twin.q)
-        self.sensors.velocity.rebase(self._measured)
         self._read_steps = -1
         self._wall0: float | None = None
         self._sat_names = tuple(f"saturation:{n}" for n in JOINT_NAMES)
+        self._limits: tuple[str, ...] = ()
 
     @property
     def foot(self) -> Foot:
@@ -113,31 +119,30 @@ class SimPlatform(Platform):
         twin = self.twin
         fresh = twin.steps != self._read_steps
         self._read_steps = twin.steps
-        sat = twin.saturated
-        limits = tuple(self._sat_names[i] for i in range(N_JOINTS) if sat[i]) if sat.any() else ()
         return DeviceReading(
             t=twin.t,
-            q=self._measured.copy(),
-            dq=twin.dq if self._true_velocity else self.sensors.velocity.value,
+            q=self.sensors.measured(),
+            dq=twin.dq if self._true_velocity else self.sensors.velocity(),
             wrench=twin.wrench(),
             effort=twin.effort,
             limit_switches=twin.limit_switches(),
             homed=self.sensors.homed(),
-            limits_active=limits,
+            limits_active=self._limits,
             device_state="realtime" if self.realtime else "lockstep",
             fresh=fresh,
         )
 
     def _write_effort(self, tau: NDArray[np.float64]) -> NDArray[np.float64]:
-        return self.twin.apply_effort(tau)
+        applied = self.twin.apply_effort(tau)
+        sat = self.twin.saturated
+        self._limits = tuple(self._sat_names[i] for i in range(N_JOINTS) if sat[i]) if sat.any() else ()
+        return applied
 
     def _close_device(self) -> None:
         self.twin.close()
 
     def _set_axis_origin(self, axis: int, position: float) -> None:
         self.sensors.reference(axis, float(self.twin.q[axis]), position)
-        self._measured = self.sensors.read(self.twin.q)
-        self.sensors.velocity.rebase(self._measured)
 
     # ------------------------------------------------------------ time / loop
 
@@ -153,9 +158,9 @@ class SimPlatform(Platform):
         pacing if more than 10 periods behind)."""
         with self._lock:
             self._check_open()
-            self.twin.step()
-            self._measured = self.sensors.read(self.twin.q)
-            self.sensors.velocity.update(self._measured)
+            twin = self.twin
+            twin.step()
+            self.sensors.sample(twin.joint_positions())
             hooks = bool(self._hooks)
         if self.realtime:
             self._pace()

@@ -141,8 +141,10 @@ class Stm32Platform(Platform):
 
         import serial  # pyserial
 
+        baud_rate = self.baud  # the closure must not hold the platform (garbage collection)
+
         def default_open() -> Any:
-            return serial.serial_for_url(port_url, baudrate=self.baud, timeout=0.01, write_timeout=0.5)
+            return serial.serial_for_url(port_url, baudrate=baud_rate, timeout=0.01, write_timeout=0.5)
 
         session = RosserialSession(open_port or default_open, renegotiate_after=renegotiate_after,
                                    reconnect_interval=reconnect_interval, name=f"stm32:{port_url}")

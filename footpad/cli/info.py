@@ -19,7 +19,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 _SIDE_HELP = "Which paper platform: left or right (default right)."
 _SPEC_HELP = "A spec TOML file (see PlatformSpec.to_toml) instead of the paper defaults."
-_RES_HELP = "Finest voxel edge of the workspace volume [m]; levels 4h, 2h, h are computed."
+_RES_HELP = "Finest voxel edge of the workspace volume, in m; levels 4h, 2h and h are computed."
 
 
 def _load(side: Optional[str], spec_file: Optional[Path]) -> "PlatformSpec":
@@ -51,7 +51,7 @@ def _spec_tables(spec: "PlatformSpec"):  # type: ignore[no-untyped-def]
     from ..spec import JOINT_NAMES
 
     g = spec.geometry
-    geo = Table(title=f"{spec.name or 'platform'} ({spec.side}): DH geometry [paper Table 1]", title_justify="left")
+    geo = Table(title="DH geometry (Table 1)", title_justify="left")
     geo.add_column("parameter")
     geo.add_column("value", justify="right")
     for name, label in (("d2s", "d2*"), ("d3", "d3"), ("a2s", "a2*"), ("a3", "a3"), ("a4", "a4"), ("d5", "d5"), ("a6", "a6")):
@@ -134,10 +134,13 @@ def info(
     resolution: float = typer.Option(0.002, "--resolution", help=_RES_HELP),
     workspace: bool = typer.Option(True, "--workspace/--no-workspace", help="Compute the workspace figures (about 1-2 s)."),
 ) -> None:
-    """Print the platform spec (geometry, ranges, ratings, resolutions, drive,
-    sensor) and its workspace figures."""
+    """Print the platform spec table and its workspace figures.
+
+    Geometry, joint ranges, ratings, sensor resolutions, drive and F/T sensor,
+    then the reachable tip volume and ranges."""
     spec = _load(side, spec_file)
     console = _console()
+    console.print(f"[bold]{spec.name or 'platform'}[/bold]: {spec.side} foot platform (SI units, q = d1, d2, theta, phi, psi)")
     for table in _spec_tables(spec):
         console.print(table)
     if workspace:
@@ -198,8 +201,10 @@ def workspace(
     spec_file: Optional[Path] = typer.Option(None, "--spec", help=_SPEC_HELP, dir_okay=False),
     resolution: float = typer.Option(0.002, "--resolution", help=_RES_HELP),
 ) -> None:
-    """Compute the reachable volume of the pedal tip and print its figures;
-    with --plot, draw it (top, side and front projections, slice areas)."""
+    """Compute the reachable tip volume and print its figures (--plot draws it).
+
+    The plot shows top, side and front projections and the area of the
+    horizontal slices."""
     from ..errors import CommandError
     from ..workspace import workspace_grid
 

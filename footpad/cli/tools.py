@@ -34,7 +34,14 @@ ConfigOpt = typer.Option(None, "--config", "-c", help="Setup TOML (see docs/cli.
 SideOpt = typer.Option(None, "--side", help="Which platform of --config: left or right (needed when it has both).")
 
 
-def _open(url: Optional[str], config: Optional[Path], side: Optional[str]) -> "Platform":
+def _open(url: Optional[str], config: Optional[Path], side: Optional[str], *, observe_only: bool = False) -> "Platform":
+    """Open the platform a command names (URL, or --config/--side).
+
+    ``observe_only``: the command never commands effort (monitor, record), so
+    the platform is opened without the safety supervisor -- its command
+    watchdog would otherwise latch a fault on a device that reports an effort
+    mode (e.g. a firmware homing itself after power-up) merely because this
+    tool sends no commands.  ``close()`` still writes zero effort."""
     from ..config import ENV_VAR, resolve_target
     from ..registry import open_platform
 
@@ -44,6 +51,8 @@ def _open(url: Optional[str], config: Optional[Path], side: Optional[str]) -> "P
     if side is not None and side not in ("left", "right"):
         raise typer.BadParameter(f"--side must be left or right, not {side!r}", param_hint="--side")
     target, spec, safety = resolve_target(url, config, side)
+    if observe_only:
+        return open_platform(target, spec=spec, supervise=False)
     return open_platform(target, spec=spec, safety=safety)
 
 
@@ -126,10 +135,14 @@ class _Pacer:
         self.poll = poll
         self.wall0 = time.monotonic()
         self.sim0 = platform.clock()
+        self.progressed = False
 
-    def advance(self, on_state: Any = None, max_steps: int = 2000) -> "PlatformState":
+    def advance(self, on_state: Any = None, max_steps: int = 2000, *, sleep: bool = True) -> "PlatformState":
         """Advance/poll once; ``on_state(state)`` is called for each new sample
-        (every step of a twin).  Returns the latest state."""
+        (every step of a twin).  Returns the latest state.  With
+        ``sleep=False`` the caller does the waiting (:attr:`progressed` says
+        whether a twin was stepped)."""
+        self.progressed = False
         if self.lockstep:
             target = time.monotonic() - self.wall0
             steps = 0
@@ -140,10 +153,12 @@ class _Pacer:
                 if on_state is not None:
                     on_state(state)
                 steps += 1
-            if steps == 0:
+            self.progressed = steps > 0
+            if steps == 0 and sleep:
                 time.sleep(min(self.poll, self.p.period))
             return state
-        time.sleep(self.poll)
+        if sleep:
+            time.sleep(self.poll)
         state = self.p.read()
         if on_state is not None:
             on_state(state)
@@ -169,6 +184,7 @@ def list_devices(
     baud: int = typer.Option(230400, "--baud", help="Baud rate for probing (the first-generation firmware uses 230400)."),
     timeout: float = typer.Option(1.5, "--timeout", help="Seconds to wait for each port's answer."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object per device instead of a table."),
+    config: Optional[Path] = typer.Option(None, "--config", "-c", help="Setup TOML: also probe its stm32: ports and its [sensor] box."),
 ) -> None:
     """Find platforms and Net F/T boxes; print the URL to use for each.
 
@@ -178,6 +194,18 @@ def list_devices(
     RDT sample.  Exit 0 even when nothing is found (the table says so)."""
     from ..discovery import discover
 
+    port, netft = list(port), list(netft)
+    if config is not None:
+        from ..config import load_setup
+        from ..registry import parse_url
+
+        setup = load_setup(config)
+        for side in setup.sides:
+            parsed = parse_url(setup.platform(side).url)
+            if parsed.scheme == "stm32" and parsed.target not in port:
+                port.append(parsed.target)
+        if setup.sensor is not None:
+            netft.append(f"{setup.sensor.host}:{setup.sensor.port}")
     devices = discover(ports=port, scan=scan, all_ports=all_ports, probe=probe, netft=netft, baud=baud,
                        timeout=timeout)
     if as_json:
@@ -231,7 +259,7 @@ def monitor(
     from rich.live import Live
 
     console = Console()
-    with _open(url, config, side) as p:
+    with _open(url, config, side, observe_only=True) as p:
         pacer = _Pacer(p, poll=min(0.01, 1.0 / rate))
         meter = _RateMeter()
         state = p.read()
@@ -259,36 +287,87 @@ def monitor(
 # record / replay / plot
 # ---------------------------------------------------------------------------
 
+def _open_many(urls: list[str], config: Optional[Path], side: Optional[str]) -> list["Platform"]:
+    """Open one or two platforms for an observing command (URLs, or the
+    setup file's platforms: ``side`` or every configured one)."""
+    from ..config import ENV_VAR, load_setup, resolve_target
+    from ..errors import FootpadError
+    from ..registry import open_platform
+
+    if len(urls) > 2:
+        raise typer.BadParameter("give at most two URLs (a left and a right platform)", param_hint="URL")
+    if urls:
+        targets = [resolve_target(u, config, side)[:2] for u in urls]
+    else:
+        if config is None and not os.environ.get(ENV_VAR):
+            raise typer.BadParameter("give a platform URL (e.g. sim://right?homed=1) or --config SETUP.toml",
+                                     param_hint="URL")
+        setup = load_setup(config if config is not None else os.environ[ENV_VAR])
+        cfgs = [setup.platform(side)] if side is not None else [setup.platform(s) for s in setup.sides]
+        if not cfgs:
+            setup.platform()  # raises "no platform configured"
+        targets = [(c.url, c.spec) for c in cfgs]
+    platforms: list["Platform"] = []
+    try:
+        for url, spec in targets:
+            platforms.append(open_platform(url, spec=spec, supervise=False))
+        sides = [p.spec.side for p in platforms]
+        if len(set(sides)) != len(sides):
+            raise FootpadError(f"two platforms of the {sides[0]} side; record a left and a right platform")
+    except BaseException:
+        for p in platforms:
+            p.close()
+        raise
+    return platforms
+
+
 def record(
-    url: Optional[str] = typer.Argument(None, help="Platform URL (or use --config)."),
+    url: Optional[list[str]] = typer.Argument(None, help="Platform URL, or a left and a right URL (or use --config)."),
     out: Path = typer.Option(..., "--out", "-o", help="MCAP file to write (e.g. run.mcap)."),
     config: Optional[Path] = ConfigOpt,
-    side: Optional[str] = SideOpt,
+    side: Optional[str] = typer.Option(None, "--side", help="Record only this platform of --config (default: every platform it names)."),
     duration: float = typer.Option(10.0, "--duration", "-d", min=0.0, help="Seconds to record."),
     rate: float = typer.Option(1000.0, "--rate", "-r", min=1.0, help="Poll rate for wall-clock backends [Hz] (a twin records every control step)."),
 ) -> None:
-    """Record a platform's state and faults to an MCAP file.
+    """Record platform state and faults to an MCAP file.
 
-    Records for --duration seconds and commands no effort; the spec is stored
-    inside the file.  Read it back with `footpad replay` or any MCAP viewer."""
+    Records one platform, or both feet (two URLs, or a setup file naming both),
+    for --duration seconds and commands no effort; the specs are stored inside
+    the file.  Read it back with `footpad replay` or any MCAP viewer."""
+    import contextlib
+
     from ..recording import Recorder
 
-    with _open(url, config, side) as p:
-        side_name = p.spec.side
-        with Recorder(out, metadata={"url": p.url, "side": side_name, "command": "footpad record"}) as rec:
-            rec.add_attachment(f"spec-{side_name}.toml", p.spec.to_toml().encode("utf-8"), "application/toml")
-            last_seq = [-1]
+    if side is not None and side not in ("left", "right"):
+        raise typer.BadParameter(f"--side must be left or right, not {side!r}", param_hint="--side")
+    with contextlib.ExitStack() as stack:
+        platforms = [stack.enter_context(p) for p in _open_many(list(url or []), config, side)]
+        meta = {"url": " ".join(p.url for p in platforms), "side": ",".join(p.spec.side for p in platforms),
+                "command": "footpad record"}
+        with Recorder(out, metadata=meta) as rec:
+            pacers, callbacks = [], []
+            for p in platforms:
+                side_name = p.spec.side
+                rec.add_attachment(f"spec-{side_name}.toml", p.spec.to_toml().encode("utf-8"), "application/toml")
+                last_seq = {"seq": None}
 
-            def on_state(s: "PlatformState") -> None:
-                if s.seq != last_seq[0]:
-                    last_seq[0] = s.seq
-                    rec.write_state(side_name, s)
+                def on_state(s: "PlatformState", side_name: str = side_name, last_seq: dict = last_seq) -> None:
+                    if s.seq != last_seq["seq"]:
+                        last_seq["seq"] = s.seq
+                        rec.write_state(side_name, s)
 
-            pacer = _Pacer(p, poll=1.0 / rate)
-            on_state(p.read())
+                on_state(p.read())
+                pacers.append(_Pacer(p, poll=1.0 / rate))
+                callbacks.append(on_state)
+            poll = min(1.0 / rate, min(p.period for p in platforms))
             t_end = time.monotonic() + duration
             while time.monotonic() < t_end:
-                pacer.advance(on_state)
+                stepped = False
+                for pacer, cb in zip(pacers, callbacks):
+                    pacer.advance(cb, sleep=False)
+                    stepped |= pacer.progressed
+                if not stepped:
+                    time.sleep(poll if all(pc.lockstep for pc in pacers) else 1.0 / rate)
             counts = dict(rec.counts)
     n = sum(counts.values())
     typer.echo(f"recorded {n} messages to {out}: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))

@@ -164,7 +164,14 @@ class CanopenIO(IOModule):
         self._owns = owns_network
         self._closed = False
         lay = self.layout
+        # our heartbeat monitor goes first; canopen's own NMT heartbeat handler
+        # is removed (it raises on malformed frames and is not needed here)
+        network.subscribe(HEARTBEAT_COB + lay.node_id, self._on_heartbeat)
         self.node = network.add_node(lay.node_id, canopen.ObjectDictionary())
+        try:
+            network.unsubscribe(HEARTBEAT_COB + lay.node_id, self.node.nmt.on_heartbeat)
+        except (KeyError, ValueError):
+            pass
         self.node.sdo.RESPONSE_TIMEOUT = lay.sdo_timeout
         self._cond = threading.Condition()
         self._do = [False] * lay.n_digital_out
@@ -179,7 +186,6 @@ class CanopenIO(IOModule):
         self._opened_at = time.monotonic()
         for cob in self._expected:
             network.subscribe(cob, self._on_tpdo)
-        network.subscribe(HEARTBEAT_COB + lay.node_id, self._on_heartbeat)
         if configure:
             self.configure()
 
@@ -191,6 +197,7 @@ class CanopenIO(IOModule):
         import canopen
 
         network = canopen.Network()
+        network.NOTIFIER_CYCLE = 0.05  # bounds the time disconnect() waits for the receive thread
         kwargs: dict[str, Any] = {"interface": interface, "channel": channel}
         if bitrate is not None:
             kwargs["bitrate"] = bitrate

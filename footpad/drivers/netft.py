@@ -358,12 +358,28 @@ class NetFT:
         """(6,) full scale [N, N m] used for saturation detection, or None."""
         return None if self._full_scale is None else self._full_scale.copy()
 
+    @property
+    def local_address(self) -> tuple[str, int]:
+        """(host, port) of the client's UDP socket (where the box sends the stream)."""
+        return self._sock.getsockname()[:2]
+
+    @property
+    def receive_buffer(self) -> int:
+        """Socket receive buffer granted by the OS [bytes] (capped by net.core.rmem_max on Linux)."""
+        return int(self._sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF))
+
     # -- state ------------------------------------------------------------
 
     @property
     def streaming(self) -> bool:
         """True while a stream was started and not stopped."""
         return self._streaming
+
+    @property
+    def receiving(self) -> bool:
+        """True while the background receiver thread is alive (False when not streaming)."""
+        t = self._thread
+        return t is not None and t.is_alive()
 
     @property
     def faulted(self) -> bool:
@@ -395,8 +411,9 @@ class NetFT:
         self._ooo = self._malformed = self._errors = self._faults = self._saturations = 0
         self._last_status = self._last_fault_status = 0
         self._learned_stride: int | None = None
-        self._cpu = 0.0
-        self._cpu_start = time.thread_time()
+        # the running receiver adds its whole thread CPU time when it ends: offset it
+        t = getattr(self, "_thread", None)
+        self._cpu = -self._cpu_live() if t is not None and t.is_alive() else 0.0
         self._faulted = False
         self._saturated_flag = False
 

@@ -484,9 +484,10 @@ class RosserialSession:
         if pub is None:
             raise LinkError(f"{self.name}: topic {topic_name!r} was not advertised")
         tid = pub.topic_id
+        if self._port is None:
+            raise LinkError(f"{self.name}: link down ({self._link_reason})")
         if tid is None or not self._configured:
-            raise LinkError(f"{self.name}: topic {topic_name!r} not negotiated with the device yet "
-                            f"({self._link_reason if self._port is None else 'negotiating'})")
+            raise LinkError(f"{self.name}: topic {topic_name!r} not negotiated with the device yet")
         self.write_frame(tid, payload)
 
     def request_topics(self) -> None:

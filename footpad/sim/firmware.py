@@ -113,7 +113,7 @@ class FirmwareConfig:
     # centering PID on x [m], y [m], pitch [deg]   [est]
     kp: tuple[float, float, float] = (300.0, 300.0, 0.12)
     ki: tuple[float, float, float] = (60.0, 60.0, 0.15)
-    kd: tuple[float, float, float] = (40.0, 40.0, 0.004)
+    kd: tuple[float, float, float] = (40.0, 40.0, 0.01)
     spring: tuple[float, float, float] = (0.0, 0.0, 0.0)  #: normal_op spring around 0 [N/m, N/m, Nm/deg]
     position_alpha: float = 0.005  #: position low-pass per 10 kHz loop iteration
     velocity_alpha: float = 0.05  #: velocity low-pass per 1 ms difference
@@ -255,6 +255,7 @@ class VirtualFirmware:
         self.applied = (0.0, 0.0, 0.0)  #: Fx, Fy, Tphi applied after saturation/quantisation
         self.pwm = {a: 2048 for a in ENCODER_AXES}  #: 12-bit set values to the ESCONs
         self._apply((0.0, 0.0, 0.0))
+        self._prev_switch = self._sense(self.dt)  # sensors read once at power-up
 
     def reset(self) -> None:
         """Power-cycle: protocol unconfigured, state = boot state, counters
@@ -467,7 +468,10 @@ class VirtualFirmware:
             for k, a in enumerate(ENCODER_AXES):
                 if switches[a] and not self._prev_switch[a] and not self.latched[a]:
                     self.latched[a] = True
-                    self._clear_pos[a] = self._fw_true()[a]  # LS7366 clear (opcode 0x20)
+                    # the switch interrupt clears the LS7366 (opcode 0x20) the instant the
+                    # switch closes, i.e. at the switch position (not one loop step later)
+                    i, sgn, factor = c.joint[a]
+                    self._clear_pos[a] = sgn * factor * self.spec.homing.switch_position[i]
                     self._offset[a] = c.switch_offset[k]
             if all(self.latched.values()):
                 if self._all_latched_at is None:

@@ -26,8 +26,9 @@ with zero spring stretch.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Callable, Union
+from typing import Callable, Sequence, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -55,39 +56,51 @@ class FootParams:
                 raise CommandError(f"FootParams.{name} must be a finite number >= 0 (mass > 0), got {v!r}")
 
 
-def _script(value: Script, what: str) -> Callable[[float], NDArray[np.float64]]:
+Vec = tuple[float, float, float]
+
+
+def _script(value: Script, what: str) -> Callable[[float], Vec]:
+    """A validated script returning plain float triples."""
+    isfinite = math.isfinite
     if callable(value):
         fn = value
 
-        def call(t: float) -> NDArray[np.float64]:
-            out = np.asarray(fn(t), dtype=float)
-            if out.shape != (3,) or not np.all(np.isfinite(out)):
-                raise CommandError(f"foot {what} script returned {out!r} at t={t:.4f} s; expected 3 finite numbers")
-            return out
+        def call(t: float) -> Vec:
+            try:
+                x, y, z = (float(v) for v in np.asarray(fn(t), dtype=float).reshape(3))
+            except (TypeError, ValueError):
+                raise CommandError(f"foot {what} script at t={t:.4f} s did not return 3 numbers") from None
+            if not (isfinite(x) and isfinite(y) and isfinite(z)):
+                raise CommandError(f"foot {what} script returned {(x, y, z)} at t={t:.4f} s; expected finite numbers")
+            return (x, y, z)
 
         return call
     arr = np.asarray(value, dtype=float)
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
         raise CommandError(f"foot {what}: expected 3 finite numbers (x, y, z in Sigma_0), got {value!r}")
-    const = arr.copy()
+    const: Vec = tuple(float(v) for v in arr)  # type: ignore[assignment]
     return lambda t: const
+
+
+_ZERO: Vec = (0.0, 0.0, 0.0)
 
 
 class Foot:
     """The operator's foot; owned and stepped by one :class:`~footpad.sim.twin.Twin`.
 
     Scripts use the twin's simulated time.  Read :attr:`force` for the force
-    the foot applied to the pedal during the last physics step."""
+    the foot applied to the pedal during the last physics step.  (Internally
+    plain floats: this runs once per physics step.)"""
 
     def __init__(self, params: FootParams | None = None) -> None:
         self.params = params if params is not None else FootParams()
         self._mode = "off"
-        self._script: Callable[[float], NDArray[np.float64]] | None = None
+        self._script: Callable[[float], Vec] | None = None
         self._place = False
-        self._x = np.zeros(3)
-        self._v = np.zeros(3)
-        self._force = np.zeros(3)
-        self._prev_target: NDArray[np.float64] | None = None
+        self._x: Vec = _ZERO
+        self._v: Vec = _ZERO
+        self._force: Vec = _ZERO
+        self._prev_target: Vec | None = None
 
     # ---------------------------------------------------------------- control
 
@@ -98,6 +111,7 @@ class Foot:
 
     @property
     def active(self) -> bool:
+        """True while the foot is on the pedal (``"force"`` or ``"track"``)."""
         return self._mode != "off"
 
     def push(self, force: Script) -> None:
@@ -112,9 +126,9 @@ class Foot:
         """Lift the foot: no more force on the pedal."""
         self._mode = "off"
         self._script = None
-        self._force = np.zeros(3)
+        self._force = _ZERO
 
-    def _start(self, mode: str, script: Callable[[float], NDArray[np.float64]]) -> None:
+    def _start(self, mode: str, script: Callable[[float], Vec]) -> None:
         if self._mode == "off":
             self._place = True
         self._mode = mode
@@ -126,46 +140,66 @@ class Foot:
     @property
     def position(self) -> NDArray[np.float64]:
         """Foot mass position in Sigma_0 [m] (meaningful while active)."""
-        return self._x.copy()
+        return np.array(self._x)
 
     @property
     def velocity(self) -> NDArray[np.float64]:
         """Foot mass velocity in Sigma_0 [m/s]."""
-        return self._v.copy()
+        return np.array(self._v)
 
     @property
     def force(self) -> NDArray[np.float64]:
         """Force the foot applied to the pedal tip in the last step [N, Sigma_0]."""
-        return self._force.copy()
+        return np.array(self._force)
 
     # ------------------------------------------------------------ integration
 
-    def contact_force(self, tip: NDArray[np.float64], tip_velocity: NDArray[np.float64]) -> NDArray[np.float64]:
+    def contact_force(self, tip: Sequence[float], tip_velocity: Sequence[float]) -> Vec:
         """Force on the pedal [N, Sigma_0] for the current foot state and the
         given tip position [m] / velocity [m/s]; places the foot on the tip
         first when a mode just started."""
         if self._mode == "off":
-            return np.zeros(3)
+            return _ZERO
         if self._place:
-            self._x = np.array(tip, dtype=float)
-            self._v = np.array(tip_velocity, dtype=float)
+            self._x = (float(tip[0]), float(tip[1]), float(tip[2]))
+            self._v = (float(tip_velocity[0]), float(tip_velocity[1]), float(tip_velocity[2]))
             self._place = False
         p = self.params
-        self._force = p.contact_stiffness * (self._x - tip) + p.contact_damping * (self._v - tip_velocity)
+        k, c = p.contact_stiffness, p.contact_damping
+        x, v = self._x, self._v
+        self._force = (
+            k * (x[0] - tip[0]) + c * (v[0] - tip_velocity[0]),
+            k * (x[1] - tip[1]) + c * (v[1] - tip_velocity[1]),
+            k * (x[2] - tip[2]) + c * (v[2] - tip_velocity[2]),
+        )
         return self._force
 
     def advance(self, t: float, h: float) -> None:
-        """Integrate the foot mass over one physics step ``h`` [s] ending at
-        time ``t + h``, with the contact force from :meth:`contact_force`."""
+        """Integrate the foot mass over one physics step ``h`` [s] starting at
+        time ``t``, with the contact force from :meth:`contact_force`."""
         if self._mode == "off" or self._script is None:
             return
         p = self.params
+        x, v, f = self._x, self._v, self._force
+        C = p.leg_damping
         if self._mode == "force":
-            leg = self._script(t) - p.leg_damping * self._v
+            u = self._script(t)
+            leg = (u[0] - C * v[0], u[1] - C * v[1], u[2] - C * v[2])
         else:
             target = self._script(t)
-            v_target = np.zeros(3) if self._prev_target is None else (target - self._prev_target) / h
+            prev = self._prev_target
+            if prev is None:
+                vt: Vec = _ZERO
+            else:
+                vt = ((target[0] - prev[0]) / h, (target[1] - prev[1]) / h, (target[2] - prev[2]) / h)
             self._prev_target = target
-            leg = p.leg_stiffness * (target - self._x) + p.leg_damping * (v_target - self._v)
-        self._v = self._v + (leg - self._force) * (h / p.mass)
-        self._x = self._x + self._v * h
+            K = p.leg_stiffness
+            leg = (
+                K * (target[0] - x[0]) + C * (vt[0] - v[0]),
+                K * (target[1] - x[1]) + C * (vt[1] - v[1]),
+                K * (target[2] - x[2]) + C * (vt[2] - v[2]),
+            )
+        g = h / p.mass
+        v = (v[0] + (leg[0] - f[0]) * g, v[1] + (leg[1] - f[1]) * g, v[2] + (leg[2] - f[2]) * g)
+        self._v = v
+        self._x = (x[0] + v[0] * h, x[1] + v[1] * h, x[2] + v[2] * h)

@@ -474,6 +474,7 @@ class CanopenIONode:
         import canopen
 
         self.network = canopen.Network()
+        self.network.NOTIFIER_CYCLE = 0.05  # quick disconnect
         self.network.connect(interface=self.interface, channel=self.channel)
         self.node = canopen.LocalNode(self.layout.node_id, self._od())
         self.node.add_read_callback(self._on_sdo_read)

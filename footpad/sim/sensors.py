@@ -97,7 +97,7 @@ class Potentiometer:
 
     def code(self, q: float) -> int:
         """ADC code for true position ``q`` (rounded, clipped to 0 .. 2**bits - 1)."""
-        raw = int(round((q - self.low) / self.scale))
+        raw = math.floor((q - self.low) / self.scale + 0.5)  # round half up
         return min(max(raw, 0), (1 << self.bits) - 1)
 
     def read(self, q: float) -> float:
@@ -166,11 +166,10 @@ class ForceTorqueSensor:
         if np.any(self.noise_std < 0) or np.any(self.resolution < 0):
             raise CommandError("F/T noise_std and resolution must be >= 0")
         self._noisy = bool(np.any(self.noise_std > 0))
-        self._quant_mask = self.resolution > 0
-        self._quant = bool(self._quant_mask.any())
-        self._partial = not bool(self._quant_mask.all())
-        self._res = np.where(self._quant_mask, self.resolution, 1.0)
-        self._inv_res = 1.0 / self._res
+        self._res_l = self.resolution.tolist()
+        self._inv_l = [1.0 / r if r > 0 else 0.0 for r in self._res_l]
+        self._fs_l = self.full_scale.tolist()
+        self._bias_l = self._bias.tolist()
 
     @property
     def bias(self) -> NDArray[np.float64]:
@@ -180,6 +179,7 @@ class ForceTorqueSensor:
     @bias.setter
     def bias(self, value: ArrayLike) -> None:
         self._bias = _vec6(value, "bias")
+        self._bias_l = self._bias.tolist()
         self.version += 1
 
     @property
@@ -187,19 +187,24 @@ class ForceTorqueSensor:
         """True when readings carry random noise (a new sample per reading)."""
         return self._noisy
 
-    def measure(self, true: NDArray[np.float64]) -> NDArray[np.float64]:
-        """One reading for the true wrench ``true`` (6,) [N, Nm]."""
-        out = true + self._bias
-        if self._noisy:
-            out += self.rng.standard_normal(6) * self.noise_std
-        if self._quant:
-            q = np.round(out * self._inv_res) * self._res
-            out = np.where(self._quant_mask, q, out) if self._partial else q
-        fs = self.full_scale
-        self.saturated = bool((np.abs(out) > fs).any())
-        if self.saturated:
-            out = np.clip(out, -fs, fs)
-        return out
+    def measure(self, true: ArrayLike) -> NDArray[np.float64]:
+        """One reading for the true wrench ``true`` (6,) [N, Nm] (numpy half-to-even
+        rounding to the resolution; plain-float arithmetic, it runs every period)."""
+        vals = np.asarray(true, dtype=float).tolist() if not isinstance(true, (list, tuple)) else true
+        noise = (self.rng.standard_normal(6) * self.noise_std).tolist() if self._noisy else _ZEROS6
+        out = []
+        sat = False
+        for x, b, e, r, inv, fs in zip(vals, self._bias_l, noise, self._res_l, self._inv_l, self._fs_l):
+            y = x + b + e
+            if r > 0.0:
+                y = round(y * inv) * r
+            if y > fs:
+                y, sat = fs, True
+            elif y < -fs:
+                y, sat = -fs, True
+            out.append(y)
+        self.saturated = sat
+        return np.array(out)
 
     @classmethod
     def from_spec(
@@ -228,6 +233,9 @@ class ForceTorqueSensor:
         )
 
 
+_ZEROS6 = (0.0,) * 6
+
+
 def _vec6(value: ArrayLike, what: str) -> NDArray[np.float64]:
     arr = np.asarray(value, dtype=float)
     if arr.shape == ():
@@ -240,11 +248,15 @@ def _vec6(value: ArrayLike, what: str) -> NDArray[np.float64]:
 class JointSensors:
     """The joint sensing of one platform: an :class:`IncrementalEncoder` on
     every actuated joint, a :class:`Potentiometer` (centred on the joint
-    range) on every passive one, and a :class:`VelocityEstimator`.
+    range) on every passive one, and the firmware-style velocity estimate.
 
     ``q_power_up`` (5,) true joint positions at power-up, ``dt`` sample
     period [s], ``power_up_counts`` the encoder counters' values at power-up
-    (0 like the LS7366R after reset; any integers to model a warm restart)."""
+    (0 like the LS7366R after reset; any integers to model a warm restart).
+
+    :meth:`sample` is the per-period fast path (one pass in plain Python
+    over the five joints, the same formulas as the sensor classes, which
+    the tests check); :meth:`read` is the stateless reading."""
 
     def __init__(
         self,
@@ -252,6 +264,7 @@ class JointSensors:
         q_power_up: ArrayLike,
         dt: float,
         power_up_counts: tuple[int, ...] = (0, 0, 0, 0, 0),
+        velocity_alpha: float = 0.05,
     ) -> None:
         self.spec = spec
         s = spec.sensing
@@ -265,16 +278,71 @@ class JointSensors:
             else:
                 self.encoders.append(None)
                 self.pots.append(Potentiometer(s.scale[i], s.adc_bits, spec.center[i]))
-        self._readers = [enc.read if enc is not None else pot.read for enc, pot in zip(self.encoders, self.pots)]  # type: ignore[union-attr]
-        self.velocity = VelocityEstimator(dt)
-        self._homed = self._compute_homed()
+        self.dt = float(dt)
+        self.alpha = float(velocity_alpha)
+        self._inv_dt = 1.0 / self.dt
+        self._x: list[float] = self.read(q0).tolist()
+        self._v: list[float] = [0.0] * N_JOINTS
+        self._plan: list[tuple[float, ...]] = []
+        self._replan()
+
+    def _replan(self) -> None:
+        """Per joint, the constants of its reading: encoders not referenced
+        (``kind`` 0) and referenced (``kind`` 2), potentiometers (``kind`` 1,
+        ``offset`` = top ADC code)."""
+        plan = []
+        for enc, pot in zip(self.encoders, self.pots):
+            if enc is not None:
+                step = enc.scale * enc.sign
+                if enc._ref_counts is None:  # reading = counts * step
+                    plan.append((0.0, enc.sign, enc.scale, enc.power_up_position, 0.0, enc.power_up_counts, step))
+                else:  # reading = ref_position + (counts - ref_counts) * step (integers exact)
+                    offset = enc.power_up_counts - enc._ref_counts
+                    plan.append((2.0, enc.sign, enc.scale, enc.power_up_position, enc._ref_position, offset, step))
+            else:
+                assert pot is not None
+                plan.append((1.0, 1.0, pot.scale, pot.low, 0.0, (1 << pot.bits) - 1, pot.scale))
+        self._plan = plan
+        self._homed = np.array([enc.referenced if enc is not None else True for enc in self.encoders], dtype=bool)
 
     def read(self, q: ArrayLike) -> NDArray[np.float64]:
-        """Measured joint positions (5,) [m, rad] for true positions ``q``."""
-        return np.array([r(v) for r, v in zip(self._readers, np.asarray(q, dtype=float).tolist())])
+        """Measured joint positions (5,) [m, rad] for true positions ``q`` (no state change)."""
+        qs = np.asarray(q, dtype=float).tolist()
+        out = []
+        for i in range(N_JOINTS):
+            enc = self.encoders[i]
+            out.append(enc.read(qs[i]) if enc is not None else self.pots[i].read(qs[i]))  # type: ignore[union-attr]
+        return np.array(out)
 
-    def _compute_homed(self) -> NDArray[np.bool_]:
-        return np.array([enc.referenced if enc is not None else True for enc in self.encoders], dtype=bool)
+    def sample(self, q: list[float] | tuple[float, ...], n: int = 1) -> None:
+        """Take the sample of this period from true positions ``q`` (plain
+        floats), ``n`` periods after the previous one: updates
+        :meth:`measured` and the velocity estimate
+        ``v += alpha ((x - x_prev) / (n dt) - v)``."""
+        floor = math.floor
+        x_prev, v = self._x, self._v
+        alpha = self.alpha
+        inv = self._inv_dt / max(n, 1)
+        x = []
+        for i, ((kind, sign, scale, q0, ref, offset, step), qi) in enumerate(zip(self._plan, q)):
+            if kind == 0.0:
+                xi = (offset + floor(sign * (qi - q0) / scale + 1e-9)) * step
+            elif kind == 2.0:
+                xi = ref + (offset + floor(sign * (qi - q0) / scale + 1e-9)) * step
+            else:
+                code = floor((qi - q0) / scale + 0.5)  # round half up
+                xi = q0 + (0 if code < 0 else offset if code > offset else code) * step
+            v[i] += alpha * ((xi - x_prev[i]) * inv - v[i])
+            x.append(xi)
+        self._x = x
+
+    def measured(self) -> NDArray[np.float64]:
+        """Measured joint positions (5,) of the last :meth:`sample` [m, rad]."""
+        return np.array(self._x)
+
+    def velocity(self) -> NDArray[np.float64]:
+        """Estimated joint velocities (5,) of the last :meth:`sample` [m/s, rad/s]."""
+        return np.array(self._v)
 
     def homed(self) -> NDArray[np.bool_]:
         """Per joint: encoder referenced (actuated) or absolute (passive) (copy)."""
@@ -282,7 +350,8 @@ class JointSensors:
 
     def reference(self, axis: int, q_true: float, position: float) -> None:
         """Reference the encoder of ``axis`` at true position ``q_true`` so it
-        reads ``position`` [m or rad] there."""
+        reads ``position`` [m or rad] there.  The measured position jumps; the
+        velocity estimate continues from the new value without a spike."""
         enc = self.encoders[axis]
         if enc is None:
             raise CommandError(
@@ -290,4 +359,5 @@ class JointSensors:
                 f"reference one of the actuated joints {[i for i, e in enumerate(self.encoders) if e is not None]}"
             )
         enc.reference(q_true, position)
-        self._homed = self._compute_homed()
+        self._replan()
+        self._x[axis] = enc.read(q_true)

@@ -74,6 +74,8 @@ class FirmwareServer:
         self._tx_free_at = 0.0
         self._pending = b""
         self.dropped_frames = 0  #: output frames the host did not take (buffer full / no client)
+        #: True: the firmware "hangs" (keeps the port open, transmits nothing, ignores input)
+        self.paused = False
         self._plug()
 
     # --------------------------------------------------------------- plugging
@@ -213,6 +215,9 @@ class FirmwareServer:
     def _run(self) -> None:
         fw = self.firmware
         while not self._stop.is_set():
+            if self.paused:
+                self._stop.wait(0.005)
+                continue
             now = self._clock()
             fw.advance_to(now)
             with self._lock:

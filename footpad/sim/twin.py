@@ -13,8 +13,10 @@ Units SI, joint order ``d1, d2, theta, phi, psi``, base frame Sigma_0 (z up).
 Model, precisely:
 
 * Bodies and geometry: the URDF of :func:`footpad.urdf.urdf_string`
-  (``pybullet=True`` variant, inertias from the file), fixed base.  The
-  pedal-tip link ``sigma_7`` is at :func:`footpad.kinematics.tip_position`.
+  (``pybullet=True, compact=True``: the same joints, masses and tip link as
+  Pinocchio's, constant DH transforms folded into the joint origins),
+  inertias from the file, fixed base.  The pedal-tip link ``sigma_7`` is at
+  :func:`footpad.kinematics.tip_position` (tested to 1e-6 m).
 * Gravity ``spec.inertia.gravity`` on every moving link.
 * Actuators: :meth:`Twin.apply_effort` saturates each actuated joint at
   ``spec.max_effort()`` (``I_max k_t`` x transmission); passive joints get 0.
@@ -46,6 +48,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 import tempfile
 from typing import Any
 
@@ -89,7 +92,7 @@ class Twin:
         ft_bias: ArrayLike | None = None,
         foot: FootParams | None = None,
     ) -> None:
-        import pybullet
+        import pybullet  # prints its build-time banner on stderr once
 
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise CommandError(f"dt must be a positive number of seconds, got {dt!r}")
@@ -118,6 +121,7 @@ class Twin:
         self._sw_dir = np.asarray(hm.direction, dtype=float)
         self._sw_pos = np.asarray(hm.switch_position, dtype=float)
         self._ft_offset = np.asarray(s.force_sensor.offset, dtype=float)
+        self._has_ft_offset = bool(np.any(self._ft_offset))
 
         self._max_l: list[float] = self._max.tolist()
         self._friction_l: list[float] = self._friction.tolist()
@@ -128,12 +132,18 @@ class Twin:
         self._saturated_l: list[bool] = [False] * N_JOINTS
         self._ql: list[float] = [0.0] * N_JOINTS
         self._dq_l: list[float] = [0.0] * N_JOINTS
-        self._true_wrench = np.zeros(6)
+        self._foot_force: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self._foot_quat: Any = (0.0, 0.0, 0.0, 1.0)
+        self._true_cache: tuple[int, NDArray[np.float64]] | None = None
         self._wrench_active = False
         self._wrench_version = 0
         self._wrench_cache: tuple[int, int, NDArray[np.float64]] | None = None
+        self._switch_cache: tuple[list[float], NDArray[np.bool_]] | None = None
 
         pb = pybullet
+        if gui and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            # pybullet would print "cannot connect to X server" and exit the whole process
+            raise StateError("gui=1 needs a display but DISPLAY is not set; run without gui (gui=0) or set DISPLAY")
         self._cid = pb.connect(pb.GUI if gui else pb.DIRECT)
         if self._cid < 0:
             raise StateError("pybullet could not open a physics client" + (" (only one GUI per process)" if gui else ""))
@@ -196,6 +206,10 @@ class Twin:
     def q(self) -> NDArray[np.float64]:
         """True joint positions (5,) [m, m, rad, rad, rad] (copy)."""
         return np.array(self._ql)
+
+    def joint_positions(self) -> list[float]:
+        """True joint positions as a plain list (the cheap form for per-step sensor models)."""
+        return list(self._ql)
 
     @property
     def dq(self) -> NDArray[np.float64]:
@@ -275,11 +289,14 @@ class Twin:
             set_motors(body, idx, torque, forces=forces, physicsClientId=cid)
             if foot.active:
                 ls = pb.getLinkState(body, tip, computeLinkVelocity=1, computeForwardKinematics=1, physicsClientId=cid)
-                f = foot.contact_force(np.array(ls[4]), np.array(ls[6]))
-                pb.applyExternalForce(body, tip, f.tolist(), ls[4], pb.WORLD_FRAME, physicsClientId=cid)
-                self._set_true_wrench(f, ls[5])
+                f = foot.contact_force(ls[4], ls[6])
+                pb.applyExternalForce(body, tip, f, ls[4], pb.WORLD_FRAME, physicsClientId=cid)
+                self._foot_force = f
+                self._foot_quat = ls[5]
+                self._wrench_active = True
+                self._wrench_version += 1
             elif self._wrench_active:
-                self._true_wrench = np.zeros(6)
+                self._foot_force = (0.0, 0.0, 0.0)
                 self._wrench_active = False
                 self._wrench_version += 1
             sim(physicsClientId=cid)
@@ -292,29 +309,39 @@ class Twin:
             self._dq_l = dq
         self._steps += n
 
-    def _set_true_wrench(self, f: NDArray[np.float64], quat: Any) -> None:
-        w = np.zeros(6)
-        w[:3] = f
-        if np.any(self._ft_offset):
-            R = np.array(self._pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
+    def _true(self) -> NDArray[np.float64]:
+        """The true wrench (6,) at the sensor origin, built when asked."""
+        cache = self._true_cache
+        if cache is not None and cache[0] == self._wrench_version:
+            return cache[1]
+        if not self._wrench_active:
+            w = np.zeros(6)
+        elif not self._has_ft_offset:
+            w = np.array((*self._foot_force, 0.0, 0.0, 0.0))
+        else:
+            f = np.array(self._foot_force)
+            R = np.array(self._pb.getMatrixFromQuaternion(self._foot_quat)).reshape(3, 3)
             r = -(R @ self._ft_offset)  # from the sensor origin to the tip, Sigma_0
-            w[3:] = np.cross(r, f)
-        self._true_wrench = w
-        self._wrench_active = True
-        self._wrench_version += 1
+            w = np.concatenate([f, np.cross(r, f)])
+        self._true_cache = (self._wrench_version, w)
+        return w
 
     # ---------------------------------------------------------------- sensing
 
     def limit_switches(self) -> NDArray[np.bool_]:
         """Limit-switch states (5,) bool: closed when ``direction * (q - switch_position)
         >= -SWITCH_TOLERANCE`` on a joint with a switch (see the module docstring)."""
-        tol = -SWITCH_TOLERANCE
-        return np.array([has and d * (q - p) >= tol for (has, d, p), q in zip(self._sw_l, self._ql)], dtype=bool)
+        cache = self._switch_cache
+        if cache is None or cache[0] is not self._ql:
+            tol = -SWITCH_TOLERANCE
+            sw = np.array([has and d * (q - p) >= tol for (has, d, p), q in zip(self._sw_l, self._ql)], dtype=bool)
+            cache = self._switch_cache = (self._ql, sw)
+        return cache[1].copy()
 
     def true_wrench(self) -> NDArray[np.float64]:
         """The exact wrench the foot applies to the pedal (6,) [N, Nm] at the
         sensor origin in Sigma_0, during the last physics step (no sensor effects)."""
-        return self._true_wrench.copy()
+        return self._true().copy()
 
     def wrench(self) -> NDArray[np.float64]:
         """F/T sensor reading (6,) [N, Nm], Sigma_0: :meth:`true_wrench` plus
@@ -328,7 +355,7 @@ class Twin:
         key = self._steps if self.ft.noisy else -1
         version = self._wrench_version + (self.ft.version << 32)
         if cache is None or cache[0] != key or cache[1] != version:
-            cache = (key, version, self.ft.measure(self._true_wrench))
+            cache = (key, version, self.ft.measure(self._true()))
             self._wrench_cache = cache
         return cache[2].copy()
 
@@ -364,7 +391,7 @@ class Twin:
         self._applied_l = [0.0] * N_JOINTS
         self._saturated_l = [False] * N_JOINTS
         self.foot.release()
-        self._true_wrench = np.zeros(6)
+        self._foot_force = (0.0, 0.0, 0.0)
         self._wrench_active = False
         self._wrench_version += 1
 

@@ -56,7 +56,12 @@ class SideSample:
 
 
 class TeleopSide:
-    """A platform driving one arm (see the module docstring for the cycle)."""
+    """A platform driving one arm (see the module docstring for the cycle).
+
+    ``orientation``: the arm's desired end-effector rotation (3, 3) for the
+    orientation PD (None: no orientation control).  ``pre_platform_step``:
+    called with the platform before each of its steps (simulation extras
+    such as the foot's sole, see :class:`footpad.teleop.task.SoleHold`)."""
 
     def __init__(
         self,
@@ -67,8 +72,10 @@ class TeleopSide:
         controller: DSImpedanceConfig | DSImpedanceController | None = None,
         rendering: RenderingConfig | None = None,
         orientation: NDArray[np.float64] | None = None,
+        pre_platform_step: Callable[[object], None] | None = None,
     ) -> None:
         self.platform = platform
+        self.pre_platform_step = pre_platform_step
         self.arm = arm
         self.mapping = mapping
         self.controller = controller if isinstance(controller, DSImpedanceController) else DSImpedanceController(controller)
@@ -177,6 +184,8 @@ class BipedalSession:
             s.arm.step()
         for s, n in zip(self.sides, self._steps):
             for _ in range(n):
+                if s.pre_platform_step is not None:
+                    s.pre_platform_step(s.platform)
                 s.platform.step()  # type: ignore[attr-defined]
         self.t += self.period
         self.cycles += 1

@@ -115,14 +115,14 @@ class TaskConfig:
     box_x: float = 0.55
     load: tuple[float, ...] = (0.3, 0.3)
     lift: float = 0.12
-    grasp_force: float = 14.0
+    grasp_force: float = 12.0
     hammer_force: float = 12.0
     hammer_duration: float = 0.015
     hammer_count: int = 5
     controller: DSImpedanceConfig = field(default_factory=lambda: DSImpedanceConfig(
-        l0=150.0, l1=150.0, max_speed=0.6, max_force=60.0, orientation_stiffness=5.0, orientation_damping=0.5))
+        l0=150.0, l1=300.0, max_speed=0.4, max_force=40.0, orientation_stiffness=15.0, orientation_damping=0.6))
     rendering: RenderingConfig = field(default_factory=RenderingConfig)
-    foot: FootParams = field(default_factory=lambda: FootParams(leg_stiffness=800.0, leg_damping=60.0))
+    foot: FootParams = field(default_factory=lambda: FootParams(leg_stiffness=800.0, leg_damping=150.0))
     seed: int = 0
     ft_noise: float = 0.0
 
@@ -228,6 +228,50 @@ def _quat(R: NDArray[np.float64]) -> list[float]:
     return q
 
 
+class SoleHold:
+    """The sole of the operator's foot keeps the pedal's roll and yaw.
+
+    The twin's foot model (:class:`footpad.sim.foot.Foot`) pushes at one
+    point, the pedal tip; the prototype's roll (phi) and yaw (psi) joints are
+    passive, so with a point foot the platform has a 2-DoF self-motion (d2
+    slides while the pedal rolls and yaws about the held tip).  A real foot
+    strapped to the pedal holds its orientation: this adds the ankle's
+    rotational spring-damper ``K (q0 - q) - D dq`` on phi and psi [Nm], as
+    a pure couple on the pedal (two opposite forces, no net force, no torque
+    about the pitch axis), before every physics step of the twin."""
+
+    def __init__(self, platform: Any, stiffness: float = 60.0, damping: float = 1.5) -> None:
+        from .. import kinematics
+
+        self._kin = kinematics
+        self.twin = platform.twin
+        self.spec = platform.spec
+        self.q0 = self.twin.q[3:5].copy()
+        self.k = stiffness
+        self.d = damping
+
+    def __call__(self, platform: Any) -> None:
+        twin = self.twin
+        q, dq = twin.q, twin.dq
+        tau = self.k * (self.q0 - q[3:5]) - self.d * dq[3:5]
+        Jw = self._kin.jacobian(q, self.spec, full=True)[3:, 2:5]  # angular columns theta, phi, psi
+        try:
+            T = np.linalg.solve(Jw.T, np.array([0.0, tau[0], tau[1]]))
+        except np.linalg.LinAlgError:
+            return
+        n = float(np.linalg.norm(T))
+        if n < 1e-9:
+            return
+        u = np.cross(T, [1.0, 0.0, 0.0] if abs(T[0]) < 0.9 * n else [0.0, 1.0, 0.0])
+        u *= 0.05 / np.linalg.norm(u)
+        F = np.cross(T, u) / (2.0 * float(u @ u))
+        pb, cid = twin._pb, twin.client
+        tip = twin.tip
+        for sign in (1.0, -1.0):
+            pb.applyExternalForce(twin.body, twin.tip_link, (sign * F).tolist(), (tip + sign * u).tolist(),
+                                  pb.WORLD_FRAME, physicsClientId=cid)
+
+
 # ---------------------------------------------------------------------------
 # the operator's intent
 # ---------------------------------------------------------------------------
@@ -300,8 +344,8 @@ def intent_scripts(config: TaskConfig) -> tuple[dict[str, Script], dict[str, tup
         else:
             s.move(at("c", 0.0), at("c", 0.3), pre)
         s.move(at("c", 0.32), at("c", 0.45), touch)  # come to the wall gently
-        s.move(at("c", 0.5), at("c", 0.65), squeeze)  # squeeze
-        s.move(at("c", 0.7), at("c", 0.95), lifted)
+        s.move(at("c", 0.5), at("c", 0.7), squeeze)  # squeeze
+        s.move(at("c", 0.75), at("c", 0.97), lifted)
         # d, e: hold
         s.move(at("f", 0.0), at("f", 0.3), squeeze + np.array([0.0, 0.0, 0.005]))  # lower onto the table
         s.move(at("f", 0.35), at("f", 0.55), pre)  # release
@@ -454,7 +498,7 @@ def run_task(config: TaskConfig | None = None, *, progress: Progress | None = No
             up = tf.upsilon
             p.foot.track(lambda t, sc=sc, up=up, t_offset=t_offset: up.inverse(sc(t - t_offset)))
             sides.append(TeleopSide(p, world.arms[side], tf, controller=_fresh(c.controller), rendering=c.rendering,
-                                    orientation=world.orientation[side]))
+                                    orientation=world.orientation[side], pre_platform_step=SoleHold(p)))
         pending_loads = list(loads)
         for th in hammers:
             world.hammer(world.world.t + th, c.hammer_duration)

@@ -97,8 +97,8 @@ class ArmGains:
     ``posture_stiffness`` [Nm/rad] / ``posture_damping`` [Nm s/rad]: null-space
     pull toward the home posture; ``joint_damping`` [Nm s/rad] on every joint."""
 
-    posture_stiffness: float = 8.0
-    posture_damping: float = 1.5
+    posture_stiffness: float = 2.0
+    posture_damping: float = 0.5
     joint_damping: float = 0.3
 
 
@@ -246,6 +246,9 @@ class PybulletArm:
         c.setJointMotorControlArray(self.body, list(range(self.n)), world.pb.VELOCITY_CONTROL, forces=[0.0] * self.n)
         c.changeDynamics(self.body, self.tool_link, lateralFriction=1.0, spinningFriction=0.001)
         self._joints = list(range(self.n))
+        # calculateJacobian takes the point in the link's centre-of-mass frame
+        self._com_to_tcp = [-float(v) for v in c.getDynamicsInfo(self.body, self.tool_link)[3]]
+        self._base_rotation = np.array(c.getMatrixFromQuaternion(orn)).reshape(3, 3)
         self._force = np.zeros(3)
         self._torque = np.zeros(3)
         self._tau = np.zeros(self.n)
@@ -302,8 +305,10 @@ class PybulletArm:
     def jacobian(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
         """Geometric Jacobian (6, 7) of the TCP: rows v (m/s) then w (rad/s)."""
         zeros = [0.0] * self.n
-        lin, ang = self._c.calculateJacobian(self.body, self.tool_link, [0.0, 0.0, 0.0], list(q), zeros, zeros)
-        return np.vstack([np.array(lin), np.array(ang)])
+        lin, ang = self._c.calculateJacobian(self.body, self.tool_link, self._com_to_tcp, list(q), zeros, zeros)
+        # pybullet returns the Jacobian in the base frame of a fixed-base body: rotate it to world
+        Rb = self._base_rotation
+        return np.vstack([Rb @ np.array(lin), Rb @ np.array(ang)])
 
     def _compute_torque(self) -> None:
         q, dq = self.joint_state()

@@ -1,0 +1,108 @@
+"""Kinematics, dynamics and workspace timings against the goals of issue 2.
+
+    python benchmarks/bench_kinematics.py [--quick]
+
+Prints one row per operation: median and p99 wall time per call over many
+calls (each call timed on its own with ``time.perf_counter``), the goal, and
+median / goal (below 1 meets the goal).  Goals: one ``tip_position`` +
+``jacobian`` under 20 us; ``tip_position`` of 1e6 configurations under
+100 ms; ``workspace_volume`` under 10 s (issue 2).  ``gravity`` and
+``mass_matrix`` are compared with 100 us, a tenth of a 1 kHz control cycle
+(no goal is set for them in the issue).
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import sys
+import time
+from typing import Callable
+
+import numpy as np
+
+
+def _times(fn: Callable[[], object], n: int, warmup: int = 3) -> np.ndarray:
+    for _ in range(warmup):
+        fn()
+    out = np.empty(n)
+    clock = time.perf_counter
+    for i in range(n):
+        t0 = clock()
+        fn()
+        out[i] = clock() - t0
+    return out
+
+
+def _fmt(seconds: float) -> str:
+    if seconds < 1e-3:
+        return f"{seconds * 1e6:.2f} us"
+    if seconds < 1.0:
+        return f"{seconds * 1e3:.2f} ms"
+    return f"{seconds:.2f} s"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions (a few seconds in all)")
+    args = parser.parse_args(argv)
+
+    from footpad import kinematics as kin
+    from footpad.dynamics import Dynamics
+    from footpad.spec import PlatformSpec
+    from footpad.workspace import workspace_volume
+
+    spec = PlatformSpec.paper("right")
+    lo, hi = np.asarray(spec.lower), np.asarray(spec.upper)
+    rng = np.random.default_rng(0)
+    single = [lo + (hi - lo) * rng.random(5) for _ in range(64)]
+    Q = lo + (hi - lo) * rng.random((1_000_000, 5))
+    dyn = Dynamics(spec)
+
+    n_single = 2_000 if args.quick else 20_000
+    n_vec = 5 if args.quick else 30
+    n_ws = 1 if args.quick else 3
+
+    it = iter(range(1 << 62))
+
+    def fk_jac() -> None:
+        q = single[next(it) & 63]
+        kin.tip_position(q, spec)
+        kin.jacobian(q, spec)
+
+    def grav() -> None:
+        dyn.gravity(single[next(it) & 63])
+
+    def mass() -> None:
+        dyn.mass_matrix(single[next(it) & 63])
+
+    rows = [
+        ("tip_position + jacobian, one q", _times(fk_jac, n_single), 20e-6, "goal"),
+        ("tip_position, 1e6 q (vectorised)", _times(lambda: kin.tip_position(Q, spec), n_vec, warmup=1), 100e-3, "goal"),
+        ("jacobian, 1e6 q (vectorised)", _times(lambda: kin.jacobian(Q, spec), max(3, n_vec // 5), warmup=1), 1.0, "ref 1 s"),
+        ("Dynamics.gravity, one q", _times(grav, n_single), 100e-6, "ref 100 us"),
+        ("Dynamics.mass_matrix, one q", _times(mass, n_single), 100e-6, "ref 100 us"),
+        ("workspace_volume (8, 4, 2 mm)", _times(lambda: workspace_volume(spec), n_ws, warmup=0), 10.0, "goal"),
+    ]
+
+    print(f"footpad kinematics benchmark  (python {platform.python_version()}, numpy {np.__version__}, "
+          f"{platform.machine()}, {'quick' if args.quick else 'full'} run)")
+    header = f"{'operation':<36} {'calls':>6} {'median':>11} {'p99':>11} {'goal':>11} {'median/goal':>12}"
+    print(header)
+    print("-" * len(header))
+    worst = 0.0
+    for name, t, goal, kind in rows:
+        med = float(np.median(t))
+        p99 = float(np.percentile(t, 99))
+        ratio = med / goal
+        if kind == "goal":
+            worst = max(worst, ratio)
+        label = _fmt(goal) + ("" if kind == "goal" else "*")
+        print(f"{name:<36} {len(t):>6} {_fmt(med):>11} {_fmt(p99):>11} {label:>11} {ratio:>12.3f}")
+    print("* reference only (no goal in the issue)")
+    print("all goals met" if worst < 1.0 else "GOAL MISSED")
+    return 0 if worst < 1.0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

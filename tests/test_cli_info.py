@@ -1,0 +1,90 @@
+"""``footpad info`` and ``footpad workspace`` through the real typer app."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from footpad.cli import app
+from footpad.spec import PlatformSpec
+
+runner = CliRunner()
+FAST = ["--resolution", "0.004"]  # levels 16, 8, 4 mm: a fraction of a second
+
+
+def _run(*args: str):  # type: ignore[no-untyped-def]
+    return runner.invoke(app, list(args), catch_exceptions=False)
+
+
+def test_info_prints_every_section() -> None:
+    r = _run("info", *FAST)
+    assert r.exit_code == 0, r.output
+    out = r.output
+    for text in ("paper-right", "243.0 mm", "300.0 mm", "theta", "-80.0 deg", "+45.0 deg", "15.1 N", "1.923 Nm",
+                 "30.20 mNm/A", "6 A", "12000 rpm", "present", "volume (extrapolated)", "0.102 m^3", "0.1025 m^2"):
+        assert text in out, text
+    assert "passive" in out and "(pot)" in out
+
+
+def test_info_left_differs() -> None:
+    r = _run("info", "--side", "left", "--no-workspace")
+    assert r.exit_code == 0, r.output
+    assert "paper-left" in r.output and "42.43 mNm/A" in r.output and "6000 rpm" in r.output and "absent" in r.output
+    assert "volume" not in r.output
+
+
+def test_info_from_spec_file(tmp_path: Path) -> None:
+    spec = PlatformSpec.paper("left")
+    mod = spec.replace(name="bench-7", geometry=dataclasses.replace(spec.geometry, a6=0.25))
+    path = tmp_path / "bench.toml"
+    mod.to_toml(path)
+    r = _run("info", "--spec", str(path), "--no-workspace")
+    assert r.exit_code == 0, r.output
+    assert "bench-7" in r.output and "250.0 mm" in r.output
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["info", "--side", "middle"], "--side"),
+        (["info", "--spec", "/nonexistent/x.toml"], "cannot read spec file"),
+        (["workspace", "--plot", "out.txt"], "--plot"),
+        (["workspace", "--resolution", "1e-6"], "resolution"),
+    ],
+)
+def test_errors_exit_1_with_message(args: list[str], message: str) -> None:
+    r = runner.invoke(app, args)
+    assert r.exit_code == 1
+    assert "footpad: error:" in r.output and message in r.output
+
+
+def test_side_contradicting_spec_file(tmp_path: Path) -> None:
+    path = tmp_path / "left.toml"
+    PlatformSpec.paper("left").to_toml(path)
+    r = runner.invoke(app, ["info", "--side", "right", "--spec", str(path)])
+    assert r.exit_code == 1 and "contradicts" in r.output
+
+
+def test_bad_spec_file_names_the_field(tmp_path: Path) -> None:
+    path = tmp_path / "bad.toml"
+    text = PlatformSpec.paper("right").to_toml().replace("a6 = 0.3", "a6 = -0.3")
+    path.write_text(text)
+    r = runner.invoke(app, ["info", "--spec", str(path)])
+    assert r.exit_code == 1 and "geometry.a6" in r.output
+
+
+def test_workspace_plot(tmp_path: Path) -> None:
+    out = tmp_path / "ws" / "workspace.png"
+    r = _run("workspace", "--plot", str(out), "--side", "left", *FAST)
+    assert r.exit_code == 0, r.output
+    assert "volume at h = 4 mm" in r.output and "plot written" in r.output
+    data = out.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+
+
+def test_workspace_without_plot() -> None:
+    r = _run("workspace", *FAST)
+    assert r.exit_code == 0 and "tip z range" in r.output and "plot" not in r.output

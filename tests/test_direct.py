@@ -1,0 +1,244 @@
+"""Direct platform in emulated mode: every device is its emulator, the plant is the twin."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import footpad
+from footpad.backends.direct import DirectConfig, DirectPlatform
+from footpad.drivers.escon import AmplifierFault
+from footpad.errors import StateError, URLError
+from footpad.state import FaultCode, Mode
+
+pytestmark = pytest.mark.timeout(90)
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "direct_lab.toml"
+
+
+def _lab(tmp_path: Path, *replacements: tuple[str, str], name: str = "lab.toml") -> str:
+    text = EXAMPLE.read_text()
+    for old, new in replacements:
+        assert old in text, old
+        text = text.replace(old, new)
+    path = tmp_path / name
+    path.write_text(text)
+    return str(path)
+
+
+@pytest.fixture
+def plat(tmp_path):
+    p = footpad.open(f"direct:{_lab(tmp_path)}?lockstep=1", supervise=False)
+    assert isinstance(p, DirectPlatform)
+    yield p
+    p.close()
+
+
+def _seek(p: DirectPlatform, axis: int, max_steps: int = 3000) -> int:
+    hm = p.spec.homing
+    tau = np.zeros(5)
+    tau[axis] = hm.direction[axis] * hm.seek_effort[axis]
+    for n in range(max_steps):
+        p.command_effort(tau)
+        p.step()
+        if p.read().limit_switches[axis]:
+            return n
+    raise AssertionError(f"switch of axis {axis} not reached")
+
+
+def test_open_read_capabilities(plat):
+    assert plat.capabilities.host_homing and plat.capabilities.lockstep and plat.capabilities.wrench_sensor
+    s = plat.read()
+    assert s.mode is Mode.IDLE
+    assert list(s.homed) == [False, False, False, True, True]  # encoders need homing, pots are absolute
+    assert np.all(np.isfinite(s.q)) and s.has_wrench
+    twin = plat.emulation.twin
+    # potentiometers read the twin's roll / yaw through the ADC (12 bit over the range)
+    res = np.asarray(plat.spec.sensing.scale)[3:]
+    assert np.all(np.abs(s.q[3:] - twin.q[3:]) <= 1.5 * res)
+    assert s.device_state == "disabled"
+
+
+def test_home_against_twin_switches_with_set_axis_origin(plat):
+    twin = plat.emulation.twin
+    spec = plat.spec
+    signed_scale = np.asarray(spec.sensing.scale) * np.asarray(spec.sensing.sign)
+    plat.begin_procedure(Mode.HOMING)
+    for axis in (0, 1, 2):
+        _seek(plat, axis)
+        plat.command_effort(np.zeros(5))
+        pos = spec.homing.switch_position[axis]
+        plat.set_axis_origin(axis, pos)
+        assert plat.read().q[axis] == pytest.approx(pos, abs=1e-9)
+        # the counter was loaded through DTR: CNTR holds the switch position in counts
+        chip = plat.emulation.chips[axis]
+        assert chip.signed_count() == round(pos / signed_scale[axis])
+        # the twin's switch closed at its switch position (plus at most one step of travel)
+        assert abs(twin.q[axis] - pos) <= abs(twin.dq[axis]) * plat.period + 1e-5
+    plat.end_procedure()
+    for _ in range(50):
+        plat.step()
+    s = plat.read()
+    assert all(s.homed)
+    # after homing the encoders track the twin in SI units to the homing error + quantisation
+    err = np.abs(s.q[:3] - twin.q[:3])
+    assert np.all(err <= 2e-3 + 2 * np.abs(signed_scale[:3])), err
+    plat.enable()
+    assert plat.mode is Mode.ENABLED
+
+
+def test_effort_arrives_at_twin_with_sign_and_scale(plat):
+    twin = plat.emulation.twin
+    module = plat.emulation.module
+    plat.begin_procedure(Mode.HOMING)  # effort allowed without homing
+    tau = np.array([2.0, -3.0, 0.1, 0.0, 0.0])
+    applied = plat.command_effort(tau)
+    assert applied == pytest.approx(tau, abs=0.02)
+    plat.step()
+    assert twin.effort == pytest.approx(tau, abs=0.03)
+    # and the current on the amplifier is effort / (k_t * transmission)
+    kt = plat.spec.drive.torque_constant
+    tr = np.asarray(plat.spec.transmission())
+    assert module.motor_currents()[:3] == pytest.approx(tau[:3] / (kt * tr[:3]), abs=1e-3)
+    # saturation: the ESCON's current range limits the effort
+    big = plat.command_effort([100.0, 0, 0, 0, 0])
+    assert big[0] == pytest.approx(plat.spec.drive.current_limit * kt * tr[0], rel=1e-3)
+    plat.end_procedure()
+    assert module.do[:3] == [False, False, False]  # IDLE: enable lines low
+
+
+def test_amplifier_fault_latches_and_zeroes(plat):
+    module = plat.emulation.module
+    plat.begin_procedure(Mode.HOMING)
+    plat.command_effort([1.0, 0, 0, 0, 0])
+    module.inject_fault(1, AmplifierFault.OVER_CURRENT)
+    s = plat.read()
+    assert s.mode is Mode.FAULTED
+    assert any(f.code is FaultCode.DEVICE and f.axis == 1 for f in s.faults)
+    assert module.ao[:3] == [0.0, 0.0, 0.0] and module.do[:3] == [False, False, False]
+    plat.step()
+    assert np.all(plat.emulation.twin.effort == 0.0)
+
+
+def test_close_leaves_zero_effort(tmp_path):
+    p = footpad.open(f"direct:{_lab(tmp_path)}?lockstep=1", supervise=False)
+    module = p.emulation.module
+    p.begin_procedure(Mode.HOMING)
+    p.command_effort([3.0, 3.0, 0.2, 0, 0])
+    assert any(module.do[:3])
+    currents_before = module.motor_currents()
+    assert any(abs(c) > 0 for c in currents_before)
+    p.close()
+    assert module.motor_currents() == [0.0] * 5
+    assert module.do[:3] == [False, False, False]
+    with pytest.raises(StateError):
+        p.read()
+
+
+def test_offset_origin_and_x1_counting(tmp_path):
+    path = _lab(tmp_path, ('origin = "dtr"', 'origin = "offset"'), ('quadrature = "x4"', 'quadrature = "x1"'))
+    with footpad.open(f"direct:{path}?lockstep=1", supervise=False) as p:
+        twin = p.emulation.twin
+        before = p.counters[0].read_count()
+        p.set_axis_origin(0, 0.01)
+        assert p.read().q[0] == pytest.approx(0.01, abs=1e-12)
+        assert p.counters[0].read_count() == before  # offset mode leaves the counter alone
+        q_twin0 = twin.q[0]
+        p.begin_procedure(Mode.HOMING)
+        for _ in range(200):
+            p.command_effort([6.0, 0, 0, 0, 0])
+            p.step()
+        s = p.read()
+        moved_twin = twin.q[0] - q_twin0
+        moved_read = s.q[0] - 0.01
+        assert abs(moved_twin) > 0.01  # it really moved
+        # x1 resolves one count per 4 x4 counts: agreement within one x1 count
+        res = 4 * abs(p.spec.sensing.scale[0])
+        assert abs(moved_read - moved_twin) <= res + abs(p.spec.sensing.scale[0])
+
+
+def test_canopen_transport_emulated(tmp_path):
+    path = _lab(tmp_path, ('transport = "modbus-tcp"   #', 'transport = "canopen"   #'))
+    with footpad.open(f"direct:{path}?lockstep=1", supervise=False) as p:
+        s = p.read()
+        assert list(s.homed) == [False, False, False, True, True]
+        p.begin_procedure(Mode.HOMING)
+        p.command_effort([0.0, 4.0, 0.0, 0.0, 0.0])
+        p.step()
+        p.read()
+        assert p.emulation.twin.effort[1] == pytest.approx(4.0, abs=0.05)
+        assert p.io.check() is None
+        p.emulation.server.stop_heartbeat()
+        import time
+
+        deadline = time.monotonic() + 2.0
+        while time.monotonic() < deadline and p.mode is not Mode.FAULTED:
+            p.read()
+            time.sleep(0.01)
+        assert any(f.code is FaultCode.LINK_LOSS for f in p.faults)
+
+
+def test_realtime_mode_paces_plant(tmp_path):
+    with footpad.open(f"direct:{_lab(tmp_path)}", supervise=False) as p:
+        assert not p.capabilities.lockstep
+        for _ in range(20):
+            p.read()
+            p.step()
+        assert p.emulation.twin.t > 0.0
+        assert p.cycles >= 20
+
+
+def test_cycle_hooks_run_each_step(plat):
+    seen = []
+    plat.add_cycle_hook(lambda platform, state: seen.append(state.seq))
+    for _ in range(3):
+        plat.read()
+        plat.step()
+    assert len(seen) == 3 and seen == sorted(seen)
+
+
+def test_url_and_config_errors(tmp_path):
+    with pytest.raises(URLError, match="cannot read"):
+        footpad.open("direct:/nonexistent/lab.toml", supervise=False)
+    with pytest.raises(URLError, match="unknown parameter"):
+        footpad.open(f"direct:{_lab(tmp_path)}?lockstep=1&speed=3", supervise=False)
+    bad = _lab(tmp_path, ('origin = "dtr"', 'origin = "index"'), name="bad.toml")
+    with pytest.raises(URLError, match="origin"):
+        DirectConfig.from_toml(bad)
+    real = _lab(tmp_path, ("emulate = true", "emulate = false"), name="real.toml")
+    with pytest.raises(URLError, match="lockstep needs emulate"):
+        footpad.open(f"direct:{real}?lockstep=1", supervise=False)
+
+
+def test_wrench_from_emulated_netft_in_base_frame(plat):
+    import time
+
+    twin = plat.emulation.twin
+    twin.foot.push([5.0, -3.0, -20.0])
+    for _ in range(300):  # let the pedal pitch away from zero under gravity: a real rotation
+        plat.step()
+    assert abs(twin.q[2]) > 0.2
+    expected = twin.wrench()
+    assert np.linalg.norm(expected[:3]) > 1.0  # a real load on the pedal
+    deadline = time.monotonic() + 3.0
+    s = plat.read()
+    while time.monotonic() < deadline and not np.allclose(s.wrench[:3], expected[:3], atol=0.1):
+        time.sleep(0.005)
+        s = plat.read()
+    # the box streams sensor-axis counts; the platform rotates them back to Sigma_0
+    assert s.wrench[:3] == pytest.approx(expected[:3], abs=0.1)
+    assert s.wrench[3:] == pytest.approx(expected[3:], abs=0.01)
+    assert not any(f.code is FaultCode.SENSOR for f in s.faults)
+
+
+def test_full_homing_procedure_on_emulated_stack(tmp_path):
+    """footpad.homing drives the direct platform like any host-homing backend."""
+    with footpad.open(f"direct:{_lab(tmp_path)}?lockstep=1") as p:  # supervised, as users open it
+        report = p.home()
+        s = p.read()
+        assert all(s.homed) and s.mode is Mode.IDLE
+        twin = p.inner.emulation.twin  # the supervisor wraps the DirectPlatform
+        scale = np.abs(np.asarray(p.spec.sensing.scale))
+        assert np.all(np.abs(s.q[:3] - twin.q[:3]) <= 1e-3 + 2 * scale[:3]), (s.q, twin.q, report)

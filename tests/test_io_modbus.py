@@ -1,0 +1,252 @@
+"""Modbus I/O against a real pymodbus server on 127.0.0.1 emulating the module and the ESCONs."""
+
+from __future__ import annotations
+
+import socket
+import struct
+import threading
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from footpad.drivers.escon import AmplifierFault, EsconChannel, EsconGroup
+from footpad.drivers.io import ChannelMap
+from footpad.drivers.io_modbus import ModbusIO, ModbusLayout, check_reply
+from footpad.errors import CommandError, DeviceError, FootpadError, LinkError, ProtocolError
+from footpad.sim.io_node import EmulatedIOModule, ModbusIONode, default_amplifiers
+
+pytestmark = pytest.mark.timeout(60)
+
+
+@pytest.fixture
+def stack():
+    cm = ChannelMap()
+    amps = default_amplifiers(cm)
+    module = EmulatedIOModule(cm, amps)
+    node = ModbusIONode(module)
+    port = node.start()
+    io = ModbusIO.tcp("127.0.0.1", port, timeout=1.0)
+    yield module, node, io, amps
+    io.close()
+    node.stop()
+
+
+def test_outputs_arrive_and_inputs_read_back(stack):
+    module, node, io, _ = stack
+    io.write_analog({0: 2.5, 1: -10.0, 2: 9.99})
+    io.write_digital({0: True, 2: True})
+    assert module.ao[:3] == pytest.approx([2.5, -10.0, 9.99], abs=1e-3)
+    assert module.do[:3] == [True, False, True]
+    assert io.read_analog_outputs([0, 1, 2]) == pytest.approx([2.5, -10.0, 9.99], abs=1e-3)
+    module.set_switch(0, True)  # DI 3
+    module.set_potentiometer(3, 7.25)  # AI 3
+    assert io.read_digital([3, 4, 0]) == [True, False, True]  # ready of amplifier 0 (no fault)
+    assert io.read_analog([3]) == pytest.approx([7.25], abs=1e-3)
+    assert node.requests >= 6
+
+
+def test_escon_over_modbus_current_monitor_and_fault(stack):
+    module, node, io, amps = stack
+    ch = EsconChannel(io, amps[1])
+    ch.enable()
+    applied = ch.set_current(-2.0)
+    assert applied == -2.0
+    assert module.motor_currents()[1] == pytest.approx(-2.0, abs=1e-3)
+    s = ch.status()
+    assert s.ready and s.current_measured == pytest.approx(-2.0, abs=2e-3)
+    module.inject_fault(1, AmplifierFault.THERMAL)
+    s = ch.status()
+    assert not s.ready and s.fault is AmplifierFault.NOT_READY
+    assert module.motor_currents()[1] == 0.0
+    ch.disable()
+    module.clear_fault(1)
+    ch.enable()
+    assert ch.status().ok
+
+
+def test_group_cycle_uses_one_request_per_kind(stack):
+    module, node, io, amps = stack
+    group = EsconGroup(io, {j: EsconChannel(io, c) for j, c in amps.items()})
+    group.enable()
+    before = io.stats.requests
+    group.set_currents({0: 1.0, 1: 2.0, 2: -3.0})
+    assert io.stats.requests - before == 1
+    st_ = group.status()
+    assert io.stats.requests - before == 3
+    assert [st_[j].current_measured for j in range(3)] == pytest.approx([1.0, 2.0, -3.0], abs=2e-3)
+
+
+def test_exception_reply_is_device_error(stack):
+    _, _, io, _ = stack
+    with pytest.raises(DeviceError, match="exception"):
+        io.read_analog([200])  # beyond the module's input registers
+    assert io.stats.errors == 1
+
+
+def test_rtu_framing_over_tcp():
+    cm = ChannelMap()
+    module = EmulatedIOModule(cm, default_amplifiers(cm))
+    with ModbusIONode(module, framer="rtu") as node:
+        io = ModbusIO.tcp("127.0.0.1", node.port, framer="rtu", timeout=1.0)
+        try:
+            io.write_analog({2: -4.0})
+            assert module.ao[2] == pytest.approx(-4.0, abs=1e-3)
+            assert io.read_digital([0, 1, 2]) == [True, True, True]
+        finally:
+            io.close()
+
+
+def test_custom_layout_addresses():
+    cm = ChannelMap()
+    layout = ModbusLayout(device_id=7, analog_out_address=40, digital_out_address=16, digital_in_address=32,
+                          analog_in_address=8, full_scale_volts=5.0, full_scale_count=10000)
+    module = EmulatedIOModule(cm, default_amplifiers(cm))
+    with ModbusIONode(module, layout) as node:
+        io = ModbusIO.tcp("127.0.0.1", node.port, layout)
+        try:
+            io.write_analog({1: 2.5})
+            assert module.ao[1] == pytest.approx(2.5, abs=1e-3)
+            assert io.client.read_holding_registers(41, count=1, device_id=7).registers == [5000]
+            io.write_digital({5: True})
+            assert module.do[5]
+            module.set_potentiometer(4, -1.0)
+            assert io.read_analog([4]) == pytest.approx([-1.0], abs=1e-3)
+        finally:
+            io.close()
+
+
+def test_connection_refused_is_link_error():
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    with pytest.raises(LinkError, match="cannot connect"):
+        ModbusIO.tcp("127.0.0.1", port, timeout=0.2)
+
+
+def test_value_coding():
+    lay = ModbusLayout()
+    assert lay.volts_to_register(10.0) == 32767
+    assert lay.volts_to_register(-10.0) == 0x8001
+    assert lay.volts_to_register(99.0) == 32767  # saturates
+    assert lay.register_to_volts(0x8001) == pytest.approx(-10.0)
+    with pytest.raises(CommandError):
+        lay.volts_to_register(float("nan"))
+    with pytest.raises(CommandError):
+        lay.duty_to_register(1.5)
+
+
+# --------------------------------------------------------------------- fuzzing
+
+
+class _Reply:
+    def __init__(self, registers=None, bits=None, error=False):
+        if registers is not None:
+            self.registers = registers
+        if bits is not None:
+            self.bits = bits
+        self._error = error
+        self.exception_code = 2
+
+    def isError(self):
+        return self._error
+
+
+@given(st.sampled_from(["registers", "bits"]), st.integers(1, 20),
+       st.one_of(st.none(), st.lists(st.integers(-5, 70000), max_size=40), st.lists(st.booleans(), max_size=40),
+                 st.text(max_size=5)),
+       st.booleans())
+@settings(max_examples=300, deadline=None)
+def test_check_reply_fuzz(kind, count, values, error):
+    reply = _Reply(**{kind: values}, error=error) if values is not None else _Reply(error=error)
+    try:
+        out = check_reply(reply, kind, count)
+    except (DeviceError, ProtocolError):
+        return
+    assert len(out) == count
+    assert not error
+
+
+class GarbageServer:
+    """A TCP peer that answers every Modbus request with the next canned reply."""
+
+    def __init__(self):
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.listen(8)
+        self.sock.settimeout(0.2)
+        self.port = self.sock.getsockname()[1]
+        self.reply = b""
+        self.echo_tid = True
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self):
+        while not self._stop.is_set():
+            try:
+                conn, _ = self.sock.accept()
+            except OSError:
+                continue
+            conn.settimeout(0.2)
+            with conn:
+                while not self._stop.is_set():
+                    try:
+                        req = conn.recv(260)
+                    except OSError:
+                        break
+                    if not req:
+                        break
+                    data = self.reply
+                    if self.echo_tid and len(req) >= 2 and len(data) >= 2:
+                        data = req[:2] + data[2:]
+                    try:
+                        conn.sendall(data)
+                    except OSError:
+                        break
+
+    def close(self):
+        self._stop.set()
+        self.thread.join(1.0)
+        self.sock.close()
+
+
+@pytest.fixture(scope="module")
+def garbage():
+    g = GarbageServer()
+    yield g
+    g.close()
+
+
+def _mbap(pdu: bytes, unit: int = 1, length: int | None = None) -> bytes:
+    return struct.pack(">HHHB", 0, 0, len(pdu) + 1 if length is None else length, unit) + pdu
+
+
+replies = st.one_of(
+    st.binary(max_size=300),  # anything
+    st.builds(lambda fc, body: _mbap(bytes([fc]) + body), st.sampled_from([1, 2, 3, 4, 0x82, 0x84, 0x90, 99]),
+              st.binary(max_size=40)),  # framed, malformed PDU
+    st.builds(lambda n, body, length: _mbap(bytes([4, n]) + body, length=length), st.integers(0, 255),
+              st.binary(max_size=40), st.integers(0, 400)),  # wrong byte counts / length fields
+)
+
+
+@given(replies, st.sampled_from(["analog", "digital", "write"]))
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+def test_modbus_reply_fuzz_never_crashes(garbage, reply, what):
+    garbage.reply = reply
+    io = ModbusIO.tcp("127.0.0.1", garbage.port, timeout=0.05)
+    try:
+        if what == "analog":
+            out = io.read_analog([0, 1, 2])
+            assert len(out) == 3 and all(-10.01 <= v <= 10.01 for v in out)
+        elif what == "digital":
+            out = io.read_digital([0, 1, 2, 3])
+            assert len(out) == 4
+        else:
+            io.write_analog({0: 1.0, 1: 2.0})
+    except FootpadError:
+        assert io.stats.errors >= 1  # every failure is counted
+    finally:
+        io.close()

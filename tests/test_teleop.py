@@ -1,0 +1,223 @@
+"""Tests of footpad.teleop: mapping, DS-modulated damping, passivity, J^T F, point-mass arm."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from footpad import kinematics
+from footpad.errors import CommandError, StateError
+from footpad.spec import PlatformSpec
+from footpad.teleop.arms.base import ArmBackend
+from footpad.teleop.arms.point_mass import PointMassArm, Wall
+from footpad.teleop.ds_impedance import (
+    DSImpedanceConfig,
+    DSImpedanceController,
+    EnergyTank,
+    ModulatedDamping,
+    rotation_error,
+)
+from footpad.teleop.mapping import PLATFORM_TO_ROBOT, Omega, Upsilon, paper_preset
+from footpad.teleop.rendering import AccelerationEstimator, force_effort
+
+finite = st.floats(-10.0, 10.0, allow_nan=False, allow_infinity=False)
+vec3 = st.tuples(finite, finite, finite).map(np.array)
+
+
+# ------------------------------------------------------------------ mapping
+
+
+def test_paper_preset_scales_position_by_five_and_z_force_by_a_fifth() -> None:
+    tf = paper_preset("right", platform_origin=(0.01, 0.3, 0.28), robot_origin=(0.5, -0.3, 0.3))
+    # platform +x (lateral) by 2 cm -> robot -y by 10 cm; +y (forward) 1 cm -> robot +x 5 cm; z 1 cm -> 5 cm
+    x = np.array([0.03, 0.31, 0.29])
+    assert np.allclose(tf.upsilon(x), [0.55, -0.40, 0.35])
+    assert np.allclose(tf.upsilon.inverse(tf.upsilon(x)), x)
+    # a robot force straight down (world z) of 10 N -> 2 N down on the foot; lateral unchanged
+    assert np.allclose(tf.omega([0.0, 0.0, -10.0]), [0.0, 0.0, -2.0])
+    assert np.allclose(tf.omega([0.0, -7.0, 0.0]), [7.0, 0.0, 0.0])  # robot -y is platform +x
+    assert np.allclose(tf.omega([3.0, 0.0, 0.0]), [0.0, 3.0, 0.0])
+
+
+def test_mapping_validation() -> None:
+    with pytest.raises(CommandError):
+        Upsilon(rotation=np.diag([1.0, 1.0, -1.0]))  # a reflection, not a rotation
+    with pytest.raises(CommandError):
+        Upsilon(scale=(1.0, 0.0, 1.0))
+    with pytest.raises(CommandError):
+        Omega(gain=(1.0, float("nan"), 1.0))
+    with pytest.raises(CommandError):
+        paper_preset("middle")  # type: ignore[arg-type]
+    assert np.isclose(np.linalg.det(PLATFORM_TO_ROBOT), 1.0)
+
+
+# ------------------------------------------------------- damping matrix
+
+
+@settings(max_examples=150, deadline=None)
+@given(f=vec3, l0=st.floats(1.0, 500.0), l1=st.floats(1.0, 500.0))
+def test_damping_first_eigenvector_is_the_velocity_direction(f: np.ndarray, l0: float, l1: float) -> None:
+    if np.linalg.norm(f) < 1e-3:
+        return
+    D = ModulatedDamping(l0, l1).update(f)
+    e = f / np.linalg.norm(f)
+    assert np.allclose(D, D.T, atol=1e-9)
+    assert np.allclose(D @ e, l0 * e, rtol=1e-9, atol=1e-7)  # f/|f| is an eigenvector with eigenvalue l0
+    # any direction orthogonal to f has eigenvalue l1
+    o = np.cross(e, [1.0, 0.0, 0.0] if abs(e[0]) < 0.9 else [0.0, 1.0, 0.0])
+    o /= np.linalg.norm(o)
+    assert np.allclose(D @ o, l1 * o, rtol=1e-9, atol=1e-7)
+    w = np.linalg.eigvalsh(D)
+    assert w.min() > 0  # SPD
+    assert np.allclose(sorted(w), sorted([l0, l1, l1]), rtol=1e-9, atol=1e-7)
+
+
+@settings(max_examples=100, deadline=None)
+@given(f=vec3, tiny=vec3)
+def test_damping_keeps_its_basis_below_min_speed(f: np.ndarray, tiny: np.ndarray) -> None:
+    if np.linalg.norm(f) < 1e-3:
+        return
+    damping = ModulatedDamping(100.0, 10.0)
+    D1 = damping.update(f).copy()
+    basis = damping.basis.copy()
+    small = tiny / max(np.linalg.norm(tiny), 1e-12) * 0.9e-6  # |small| < 1e-6
+    D2 = damping.update(small)
+    assert np.array_equal(damping.basis, basis)
+    assert np.array_equal(D2, D1)
+
+
+def test_damping_rejects_bad_eigenvalues() -> None:
+    with pytest.raises(CommandError):
+        ModulatedDamping(0.0, 1.0)
+    with pytest.raises(CommandError):
+        ModulatedDamping(1.0, float("inf"))
+
+
+# ----------------------------------------------------------------- controller
+
+
+def test_controller_force_is_damping_times_velocity_error() -> None:
+    ctl = DSImpedanceController(DSImpedanceConfig(l0=100.0, l1=20.0))
+    x, v, target = np.zeros(3), np.array([0.1, 0.2, 0.0]), np.array([0.3, 0.0, 0.0])
+    out = ctl.update(x, v, target, dt=0.002)
+    f = target - x
+    # D(f - v) with D having eigenvalue 100 along x and 20 in y, z
+    expected = np.array([100.0 * (0.3 - 0.1), 20.0 * (0.0 - 0.2), 0.0])
+    assert np.allclose(out.force, expected)
+    assert np.allclose(out.xd_dot, f)
+
+
+def test_rotation_error_is_the_axis_angle_of_rd_rt() -> None:
+    def rz(a: float) -> np.ndarray:
+        return np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1.0]])
+
+    assert np.allclose(rotation_error(rz(0.7), rz(0.2)), [0.0, 0.0, 0.5])
+    assert np.allclose(rotation_error(np.eye(3), np.eye(3)), 0.0)
+    e = rotation_error(rz(math.pi), np.eye(3))
+    assert np.isclose(np.linalg.norm(e), math.pi) and np.isclose(abs(e[2]), math.pi)
+
+
+def test_passive_controller_injects_no_more_energy_than_its_tank() -> None:
+    """Free motion toward a moving attractor: the energy the controller puts into
+    the arm through the non-conservative drive is bounded by the tank."""
+    tank = EnergyTank(s_max=1.0, ds=0.05, dz=0.01)
+    cfg = DSImpedanceConfig(l0=80.0, l1=80.0, passive=True, tank=tank)
+    ctl = DSImpedanceController(cfg)
+    arm = PointMassArm(mass=1.5, drag=0.0, period=0.002, substeps=4)
+    s0 = ctl.tank.s  # type: ignore[union-attr]
+    injected = 0.0  # work of the non-dissipative part: F.v + v^T D v
+    work = 0.0
+    dissipated = 0.0
+    for k in range(4000):
+        t = k * arm.period
+        target = np.array([0.5 * math.sin(3.0 * t), 0.4 * math.cos(2.0 * t), 0.2 * math.sin(5.0 * t)])
+        s = arm.read()
+        out = ctl.update(s.position, s.velocity, target, dt=arm.period)
+        arm.command_force(out.force)
+        arm.step()
+        v = s.velocity
+        work += out.power * arm.period
+        vdv = float(v @ out.damping @ v)
+        dissipated += vdv * arm.period
+        injected += (out.power + vdv) * arm.period
+    s_end = ctl.tank.s  # type: ignore[union-attr]
+    assert s_end >= 0.0
+    # energy balance: what was injected came from the tank (initial level plus refills by dissipation)
+    assert injected <= s0 - s_end + dissipated + 0.05 * s0
+    # a non-passive controller on the same run would inject far more than the tank holds
+    plain = DSImpedanceController(DSImpedanceConfig(l0=80.0, l1=80.0))
+    arm2 = PointMassArm(mass=1.5, drag=0.0, period=0.002, substeps=4)
+    inj2 = 0.0
+    for k in range(4000):
+        t = k * arm2.period
+        target = np.array([0.5 * math.sin(3.0 * t), 0.4 * math.cos(2.0 * t), 0.2 * math.sin(5.0 * t)])
+        s = arm2.read()
+        out = plain.update(s.position, s.velocity, target, dt=arm2.period)
+        arm2.command_force(out.force)
+        arm2.step()
+        inj2 += (out.power + float(s.velocity @ out.damping @ s.velocity)) * arm2.period
+    assert inj2 > 5 * s0
+
+
+# -------------------------------------------------------------- J^T F
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    q=st.tuples(st.floats(-0.14, 0.14), st.floats(-0.17, 0.17), st.floats(-1.3, 1.3), st.floats(-0.4, 0.7),
+                st.floats(-0.7, 0.7)).map(np.array),
+    F=vec3,
+)
+def test_jt_omega_f_is_the_virtual_work_of_the_force(q: np.ndarray, F: np.ndarray) -> None:
+    spec = PlatformSpec.paper("right")
+    omega = paper_preset("right").omega
+    Fp = omega(F)
+    tau = force_effort(q, Fp, spec)
+    h = 1e-6
+    for i in range(5):
+        dq = np.zeros(5)
+        dq[i] = h
+        dx = (kinematics.tip_position(q + dq, spec) - kinematics.tip_position(q - dq, spec)) / (2 * h)
+        assert math.isclose(tau[i], float(Fp @ dx), rel_tol=1e-5, abs_tol=1e-6)
+
+
+def test_acceleration_estimator_follows_a_ramp_and_ignores_repeats() -> None:
+    est = AccelerationEstimator(cutoff=20.0, n=1)
+    for k in range(2000):
+        t = k * 0.001
+        a = est.update(t, [2.0 * t])  # dq = 2 t -> ddq = 2
+        est.update(t, [2.0 * t])  # a repeated sample changes nothing
+    assert np.allclose(a, 2.0, rtol=1e-3)
+
+
+# ------------------------------------------------------------ point-mass arm
+
+
+def test_point_mass_arm_implements_the_protocol_and_measures_wall_force() -> None:
+    arm = PointMassArm(walls=[Wall(normal=(0.0, -1.0, 0.0), offset=-0.1)])  # wall at y = 0.1
+    assert isinstance(arm, ArmBackend)
+    for _ in range(2000):
+        arm.command_force([0.0, 10.0, 0.0])
+        arm.step()
+    s = arm.read()
+    assert np.allclose(s.force, [0.0, -10.0, 0.0], atol=0.05)  # the wall pushes back with what we push
+    assert 0.1 < s.position[1] < 0.1 + 0.003
+    with pytest.raises(CommandError):
+        arm.command_force([np.nan, 0.0, 0.0])
+    arm.close()
+    with pytest.raises(StateError):
+        arm.command_force([1.0, 0.0, 0.0])
+
+
+def test_velocity_only_backend_refuses_force() -> None:
+    arm = PointMassArm(control="velocity")
+    with pytest.raises(StateError):
+        arm.command_force([1.0, 0.0, 0.0])
+    for _ in range(500):
+        arm.command_velocity([0.1, 0.0, 0.0])
+        arm.step()
+    assert np.isclose(arm.read().velocity[0], 0.1, rtol=0.02)
