@@ -57,9 +57,12 @@ def _run(cycle: Callable[[], None], n: int, warmup: int = 200) -> tuple[np.ndarr
     return out, total, cpu
 
 
-def _pd(spec, q: np.ndarray) -> np.ndarray:  # type: ignore[no-untyped-def]
-    kp = np.array([200.0, 200.0, 2.0, 0.0, 0.0])
-    return kp * (np.asarray(spec.center) - q)
+_KP = np.array([200.0, 200.0, 2.0, 0.0, 0.0])  # N/m, N/m, Nm/rad; passive joints 0
+
+
+def _pd(centre: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """The benchmark's controller: a proportional hold around the centre (gains precomputed)."""
+    return _KP * (centre - q)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -76,10 +79,10 @@ def main(argv: list[str] | None = None) -> int:
     # -- the raw twin (physics floor) -----------------------------------------
     twin = Twin(footpad.PlatformSpec.paper("right"), dt=DT)
     twin.foot.push([0.0, 0.0, -5.0])
-    spec = twin.spec
+    centre = np.asarray(twin.spec.center)
 
     def twin_cycle() -> None:
-        twin.apply_effort(_pd(spec, twin.q))
+        twin.apply_effort(_pd(centre, twin.q))
         twin.step()
 
     rows.append(("Twin: apply_effort + step", *_run(twin_cycle, n), None))
@@ -90,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
         p = footpad.open("sim://right?homed=1", supervise=supervise)
         p.enable()
         p.foot.push([0.0, 0.0, -5.0])
-        sp = p.spec
+        sp = np.asarray(p.spec.center)
 
         def one_cycle(p=p, sp=sp) -> None:  # type: ignore[no-untyped-def]
             s = p.read()
@@ -107,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
         pair.enable()
         for side in pair:
             side.foot.push([0.0, 0.0, -5.0])
-        sl, sr = pair.left.spec, pair.right.spec
+        sl, sr = np.asarray(pair.left.spec.center), np.asarray(pair.right.spec.center)
 
         def pair_cycle(pair=pair, sl=sl, sr=sr) -> None:  # type: ignore[no-untyped-def]
             s = pair.read()
@@ -136,7 +139,10 @@ def main(argv: list[str] | None = None) -> int:
               f" {DT / med:>7.1f}x {g:>5} {ratio:>9}")
     print("RTF wall = simulated / wall time over the run; RTF cpu = simulated / this process's CPU time")
     print("(immune to other processes on a shared machine); RTF med = period / median cycle.")
-    print("goals met (wall)" if not failed else "a goal was missed on wall time (wall/goal < 1): compare RTF cpu and p99")
+    if failed:
+        print("a goal was missed on wall time (wall/goal < 1): compare RTF cpu and p99")
+    else:
+        print("goals met (wall)")
     return 0
 
 

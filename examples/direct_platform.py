@@ -1,6 +1,6 @@
 """Drive a platform from Python without the STM32: LS7366R + ESCON + Net F/T.
 
-    python examples/direct_platform.py [--lab examples/direct_lab.toml] [--seconds 3] [--lockstep]
+    python examples/direct_platform.py [--lab examples/direct_lab.toml] [--seconds 3] [--realtime]
 
 Opens ``direct:<lab file>``.  The example lab file has ``emulate = true``:
 every device is its emulator (emulated LS7366R counters on the SPI side, an
@@ -8,6 +8,12 @@ in-process Modbus I/O module with ESCON models, an emulated Net F/T box)
 and the plant is the pybullet twin, so this runs on any machine.  On the
 bench set ``emulate = false`` and fill in the SPI buses, the I/O module's
 address and the Net F/T's IP.
+
+By default the emulated plant runs in lockstep (``step()`` advances the twin
+one period, deterministic, as fast as the host allows); ``--realtime`` paces
+the loop on the wall clock as on the bench (on a heavily loaded machine the
+emulators share the process with the loop, and the safety supervisor's
+100 ms command watchdog can trip).
 
 Teaches: host homing against the limit switches (``home()``: seek, then
 ``set_axis_origin`` loads each LS7366R through DTR), centering, then a
@@ -32,11 +38,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--lab", default=str(LAB), help="lab file (default: the emulated example)")
     parser.add_argument("--seconds", type=float, default=3.0, help="how long to hold the centre [s]")
-    parser.add_argument("--lockstep", action="store_true", help="emulation: advance the twin per step, no sleeping")
+    parser.add_argument("--realtime", action="store_true", help="emulation: pace on the wall clock instead of lockstep")
     args = parser.parse_args()
 
     np.set_printoptions(precision=4, suppress=True)
-    url = f"direct:{args.lab}" + ("?lockstep=1" if args.lockstep else "")
+    from footpad.backends.direct import DirectConfig
+
+    emulated = DirectConfig.from_toml(args.lab).emulate
+    url = f"direct:{args.lab}" + ("?lockstep=1" if emulated and not args.realtime else "")
     with footpad.open(url) as p:
         print(f"opened {p.url}: {p.spec.name}, {p.capabilities}")
         print("before homing q =", p.read().q, "homed =", p.read().homed)

@@ -27,7 +27,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--url", default="sim://right?noise=0.02", help="platform URL (a twin: it needs a foot)")
     parser.add_argument("--seconds", type=float, default=2.0, help="how long the foot pushes [s]")
-    parser.add_argument("--force", type=float, default=2.0, help="peak downward push [N] (the pitch drive holds about 2 N at the tip)")
+    parser.add_argument("--force", type=float, default=2.0,
+                        help="peak downward push [N] (the pitch drive holds about 2 N at the tip)")
     parser.add_argument("--stiffness", type=float, default=300.0, help="rendered spring [N/m]")
     args = parser.parse_args()
     np.set_printoptions(precision=3, suppress=True)

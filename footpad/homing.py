@@ -47,7 +47,7 @@ from typing import TYPE_CHECKING, Any, Callable, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import FootpadError, HomingError, StateError
+from .errors import FootpadError, HomingError, NotHomedError, StateError
 from .spec import JOINT_NAMES, N_JOINTS
 from .state import Mode, PlatformState
 
@@ -410,6 +410,13 @@ def _report_homing(progress: ProgressCallback, axes: list[_Axis], t: float) -> N
     progress(Progress("homing", busy[0].phase if busy else "done", axis, frac, t, msg, phases))
 
 
+def _safe_disable(platform: "Platform") -> None:
+    try:
+        platform.disable()
+    except FootpadError:
+        pass
+
+
 def _safe_end(platform: "Platform") -> None:
     """Zero effort and leave the procedure whatever state we are in."""
     try:
@@ -430,63 +437,78 @@ def _safe_end(platform: "Platform") -> None:
 
 
 def _home_firmware(platform: "Platform", *, axis_timeout: float | None, total_timeout: float | None,
-                   progress: ProgressCallback | None, position_tolerance: tuple[float, float] = (0.01, 3 * _DEG)
-                   ) -> HomingReport:
+                   progress: ProgressCallback | None, position_tolerance: float = 0.15) -> HomingReport:
+    """Drive the device's own homing: request ``homing``, wait until it has
+    latched every switch (it moves on to ``centering``: the ``homed`` flags
+    rise), then request ``normal`` right away (footpad's own jerk-limited
+    :func:`center` replaces the firmware's centering PID), verify that every
+    axis sat near its switch position when the device reported it homed:
+    within ``position_tolerance`` x the joint range (catches sign, unit and
+    offset errors of ``spec.firmware`` / ``spec.homing``; the firmware's
+    constant-effort seek lets an axis rebound from its stop by a few cm)."""
     spec = platform.spec
     h = spec.homing
     t_total = float(total_timeout if total_timeout is not None else h.total_timeout)
+    t_axis = float(axis_timeout if axis_timeout is not None else h.axis_timeout)
     state = platform.read()
     _check_fault(platform, state, "homing")
     axes_idx = [i for i in range(N_JOINTS) if h.has_switch[i]]
     platform.begin_procedure(Mode.HOMING)
     t0 = platform.clock()
-    found_at: dict[int, float] = {}
-    q_at: dict[int, float] = {}
     zero = np.zeros(N_JOINTS)
     last_report = -1.0
+    seen_homing = False
+    q_at: NDArray[np.float64] | None = None
+    t_found = 0.0
     try:
         platform.request_device_state("homing")
-        # the flags may still show the previous homing: wait for the device to report it is homing
         while True:
             platform.command_effort(zero)  # feeds the watchdog; the firmware drives the motors
             platform.step()
             state = platform.read()
             _check_fault(platform, state, "firmware homing")
             t = platform.clock() - t0
-            for i in axes_idx:
-                if state.homed[i] and i not in found_at and state.device_state != "" and "homing" not in state.device_state.lower():
-                    found_at[i] = t
-                    q_at[i] = float(state.q[i])
-                elif state.homed[i] and i not in found_at and t > 0.2 and bool(state.limit_switches[i]):
-                    found_at[i] = t
-                    q_at[i] = float(state.q[i])
-            if len(found_at) == len(axes_idx):
+            dev = state.device_state
+            if dev == "homing":
+                seen_homing = True
+            elif seen_homing and dev in ("centering", "normal") and all(state.homed[i] for i in axes_idx):
+                q_at, t_found = state.q.copy(), t
                 break
-            if axis_timeout is not None and t > axis_timeout:
-                missing = [JOINT_NAMES[i] for i in axes_idx if i not in found_at]
-                raise HomingError(f"firmware homing: axis timeout {axis_timeout:g} s for {', '.join(missing)}")
+            if t > min(t_axis, t_total) and not seen_homing:
+                raise HomingError(f"firmware homing: the device did not enter homing within {min(t_axis, t_total):g} s "
+                                  f"(device state {dev!r})")
             if t > t_total:
-                missing = [JOINT_NAMES[i] for i in axes_idx if i not in found_at]
-                raise HomingError(
-                    f"firmware homing: total timeout {t_total:g} s; not homed: {', '.join(missing)} "
-                    f"(device state {state.device_state!r})")
+                raise HomingError(f"firmware homing: total timeout {t_total:g} s; axes "
+                                  f"{', '.join(JOINT_NAMES[i] for i in axes_idx)} not all latched "
+                                  f"(device state {dev!r})")
             if progress is not None and t - last_report >= 0.05:
                 last_report = t
-                phases = {JOINT_NAMES[i]: ("done" if i in found_at else "seek") for i in axes_idx}
-                progress(Progress("homing", "firmware", None, len(found_at) / len(axes_idx), t,
-                                  f"device state {state.device_state}", phases))
+                phases = {JOINT_NAMES[i]: "seek" for i in axes_idx}
+                progress(Progress("homing", "firmware", None, min(0.9, t / 5.0), t, f"device state {dev}", phases))
+        # skip the firmware's centering: host centering is jerk-limited
+        platform.request_device_state("normal")
+        t_wait = platform.clock()
+        while platform.read().device_state != "normal":
+            platform.step()
+            if platform.clock() - t_wait > 2.0:
+                raise HomingError("firmware homing: the device did not return to normal operation within 2 s")
         total = platform.clock() - t0
     except BaseException:
         _safe_end(platform)
         raise
-    platform.end_procedure()
+    _safe_end(platform)
+    assert q_at is not None
     results = []
     for i in axes_idx:
-        tol = position_tolerance[0] if i < 2 else position_tolerance[1]
-        err = q_at[i] - h.switch_position[i]
-        results.append(AxisHoming(axis=JOINT_NAMES[i], found=True, offset=err, time=found_at[i],
+        tol = position_tolerance * (spec.joints.upper[i] - spec.joints.lower[i])
+        err = float(q_at[i] - h.switch_position[i])
+        if abs(err) > tol:
+            raise HomingError(
+                f"firmware homing {JOINT_NAMES[i]}: the device reports homed but the joint read {q_at[i]:.4g}, "
+                f"{err:+.4g} from its switch position {h.switch_position[i]:.4g} (tolerance {tol:.4g}); "
+                "check spec.firmware (signs, units) and spec.homing.switch_position")
+        results.append(AxisHoming(axis=JOINT_NAMES[i], found=True, offset=err, time=t_found,
                                   switch_position=float(h.switch_position[i]), released=True))
-        del tol
     report = HomingReport(axes=tuple(results), total_time=total, method="firmware")
     if progress is not None:
         progress(Progress("homing", "done", None, 1.0, total, "homed", {a.axis: "done" for a in results}))
@@ -497,8 +519,8 @@ def _home_firmware(platform: "Platform", *, axis_timeout: float | None, total_ti
 # centering
 # ----------------------------------------------------------------------------
 
-_KP = (600.0, 600.0, 8.0, 0.0, 0.0)  # [N/m, Nm/rad]
-_KD = (60.0, 60.0, 0.4, 0.0, 0.0)  # [N s/m, Nm s/rad]
+_KP = (300.0, 300.0, 1.0, 0.0, 0.0)  # [N/m, Nm/rad]: bandwidth ~7-10 rad/s, tolerant of 20-30 ms telemetry lag
+_KD = (40.0, 40.0, 0.15, 0.0, 0.0)  # [N s/m, Nm s/rad]
 
 
 def center(
@@ -547,32 +569,43 @@ def center(
     tol = np.array([tolerance[0] if i < 2 else tolerance[1] for i in range(N_JOINTS)])
     state = platform.read()
     _check_fault(platform, state, "centering")
-    platform.begin_procedure(Mode.CENTERING)
+    q0 = state.q.copy()
+    inp = InputParameter(n)
+    inp.current_position = [float(q0[i]) for i in act]
+    inp.current_velocity = [0.0] * n
+    inp.current_acceleration = [0.0] * n
+    inp.target_position = [float(tgt[i]) for i in act]
+    inp.target_velocity = [0.0] * n
+    inp.target_acceleration = [0.0] * n
+    inp.max_velocity = [spec.joints.velocity_limit[i] * speed_scale for i in act]
+    inp.max_acceleration = [spec.joints.acceleration_limit[i] * speed_scale for i in act]
+    inp.max_jerk = [spec.joints.jerk_limit[i] * speed_scale for i in act]
+    traj = Trajectory(n)
+    result = Ruckig(n).calculate(inp, traj)
+    if result not in (Result.Working, Result.Finished):
+        raise HomingError(f"centering: ruckig could not plan the move ({result})")
+    duration = float(traj.duration)
+    dyn = platform.dynamics  # built before effort is allowed (the first build takes a while)
+    dyn.gravity(q0)
+    caps = platform.capabilities
+    # A self-homing device's backend ties HOMING/CENTERING to the device's own
+    # procedures; host centering then runs in ENABLED (same supervisor limits).
+    via_enable = bool(caps.firmware_homing and not caps.host_homing)
+    if via_enable:
+        if not all(state.homed[i] for i in act):
+            raise NotHomedError("centering needs a homed platform: home() first")
+        platform.enable()
+    else:
+        platform.begin_procedure(Mode.CENTERING)
     try:
         state = platform.read()
-        q0 = state.q.copy()
-        inp = InputParameter(n)
-        inp.current_position = [float(q0[i]) for i in act]
-        inp.current_velocity = [0.0] * n
-        inp.current_acceleration = [0.0] * n
-        inp.target_position = [float(tgt[i]) for i in act]
-        inp.target_velocity = [0.0] * n
-        inp.target_acceleration = [0.0] * n
-        inp.max_velocity = [spec.joints.velocity_limit[i] * speed_scale for i in act]
-        inp.max_acceleration = [spec.joints.acceleration_limit[i] * speed_scale for i in act]
-        inp.max_jerk = [spec.joints.jerk_limit[i] * speed_scale for i in act]
-        traj = Trajectory(n)
-        result = Ruckig(n).calculate(inp, traj)
-        if result not in (Result.Working, Result.Finished):
-            raise HomingError(f"centering: ruckig could not plan the move ({result})")
-        duration = float(traj.duration)
+        q_start = state.q.copy()
         limit = timeout if timeout is not None else duration + settle_time + 5.0
-        direction = np.sign(tgt - q0)
+        direction = np.sign(tgt - q_start)
         overshoot = np.zeros(N_JOINTS)
         track = np.zeros(N_JOINTS)
         t0 = platform.clock()
         settled_since: float | None = None
-        dyn = platform.dynamics
         last_report = -1.0
         q_ref = np.array(q0)
         dq_ref = np.zeros(N_JOINTS)
@@ -622,8 +655,14 @@ def center(
         final = state.q - tgt
     except BaseException:
         _safe_end(platform)
+        if via_enable:
+            _safe_disable(platform)
         raise
-    platform.end_procedure(enable=enable)
+    if via_enable:
+        if not enable:
+            platform.disable()
+    else:
+        platform.end_procedure(enable=enable)
     mask = np.zeros(N_JOINTS, dtype=bool)
     mask[act] = True
     final[~mask] = 0.0

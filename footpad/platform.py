@@ -261,8 +261,10 @@ class Platform(abc.ABC):
         with self._lock:
             self._check_open()
             dev = self._read_device()
+            # Non-latched faults are conditions: they show while the device reports them.
+            self._faults = [f for f in self._faults if f.latched]
             for f in dev.faults:
-                if not any(g.code == f.code and g.axis == f.axis for g in self._faults):
+                if not any(g.code == f.code and g.axis == f.axis and g.latched == f.latched for g in self._faults):
                     self._faults.append(f)
                 if f.latched and self._mode is not Mode.FAULTED:
                     self._zero()

@@ -26,7 +26,7 @@ applied, ``limits_active`` what shaped it (``"peak:d2"``, ``"thermal:d2"``,
 from __future__ import annotations
 
 import dataclasses
-import threading
+import math
 from typing import Any, Mapping
 
 import numpy as np
@@ -57,11 +57,16 @@ class SupervisedPlatform(Platform):
         cfg = resolve_config(config)
         self.supervisor = Supervisor(inner.spec, cfg)
         super().__init__(inner.spec, inner.url, period=inner.period)
-        self._guard = threading.RLock()
+        # the backend's own lock: its telemetry thread holds it while running the
+        # cycle hooks, so one lock (never two in opposite orders) serialises everything
+        self._guard = inner._lock
         self._decision: Decision | None = None
         self._state: PlatformState | None = None
-        self._user_request = np.zeros(N_JOINTS)
+        self._user_request: list[float] = [0.0] * N_JOINTS
+        self._passive_idx = [i for i in range(N_JOINTS) if not inner.spec.joints.actuated[i]]
         self._hook = self._on_cycle
+        # backends that add logic to command_effort (e.g. a link check) keep it
+        self._plain_command = type(inner).command_effort is Platform.command_effort
         inner.add_cycle_hook(self._hook)
 
     # ------------------------------------------------------- pass-through
@@ -147,7 +152,7 @@ class SupervisedPlatform(Platform):
 
     def disable(self) -> None:
         with self._guard:
-            self._user_request = np.zeros(N_JOINTS)
+            self._user_request = [0.0] * N_JOINTS
             self.inner.disable()
             self._reevaluate(command=True)
 
@@ -155,12 +160,12 @@ class SupervisedPlatform(Platform):
         with self._guard:
             if self.supervisor.faults:
                 raise FaultError("clear faults before homing: " + "; ".join(map(str, self.supervisor.faults)))
-            self._user_request = np.zeros(N_JOINTS)
+            self._user_request = [0.0] * N_JOINTS
             self.inner.begin_procedure(mode)
 
     def end_procedure(self, enable: bool = False) -> None:
         with self._guard:
-            self._user_request = np.zeros(N_JOINTS)
+            self._user_request = [0.0] * N_JOINTS
             self.supervisor.update(self.inner.clock(), self._fresh_state(), self._user_request)
             self.inner.end_procedure(enable=enable)
 
@@ -168,7 +173,7 @@ class SupervisedPlatform(Platform):
         """Clear the supervisor's and the backend's latched faults (back to
         IDLE; ``enable()`` again, effort ramps back)."""
         with self._guard:
-            self._user_request = np.zeros(N_JOINTS)
+            self._user_request = [0.0] * N_JOINTS
             self.supervisor.clear_faults(self.inner.clock())
             self.inner.clear_faults()
 
@@ -213,7 +218,7 @@ class SupervisedPlatform(Platform):
             return self._annotate(state, decision)
 
     def _annotate(self, state: PlatformState, decision: Decision | None) -> PlatformState:
-        state.effort_requested = self._user_request.copy()
+        state.effort_requested = np.array(self._user_request)
         if decision is not None:
             extra = tuple(x for x in decision.limits if x not in state.limits_active)
             if any(f.code is FaultCode.VELOCITY for f in decision.faults):
@@ -244,22 +249,35 @@ class SupervisedPlatform(Platform):
         applied (returned).  NaN/inf/wrong shape/passive effort ->
         :class:`CommandError`, nothing applied; effort outside an effort mode
         -> :class:`StateError` (:class:`FaultError` when faulted)."""
-        arr = validate_vector(tau, N_JOINTS, "effort")
-        if np.any(arr[self._passive] != 0.0):
-            bad = [JOINT_NAMES[i] for i in np.flatnonzero(self._passive & (arr != 0.0))]
-            raise CommandError(f"effort on passive joint(s) {', '.join(bad)} refused; they have no actuator")
+        vals = self._validate(tau)
         with self._guard:
             inner = self.inner
             inner._check_open()
             mode = inner.mode
-            if np.any(arr != 0.0) and mode not in EFFORT_MODES:
+            if mode not in EFFORT_MODES and any(v != 0.0 for v in vals):
                 if mode is Mode.FAULTED or self.supervisor.faults:
                     raise FaultError("platform faulted: " + "; ".join(map(str, self.supervisor.faults or inner.faults)))
                 raise StateError(f"effort refused in mode {mode.value}: call enable() (after home())")
-            self._user_request = arr
+            self._user_request = vals
             state = self._fresh_state()
-            decision = self.supervisor.update(inner.clock(), state, arr)
+            decision = self.supervisor.update(inner.clock(), state, vals)
             return self._apply(decision)
+
+    def _validate(self, tau: ArrayLike) -> list[float]:
+        """``tau`` as 5 finite floats with zero passive entries, else CommandError
+        (a fast path for float64 arrays: this runs every cycle)."""
+        if type(tau) is np.ndarray and tau.shape == (N_JOINTS,) and tau.dtype == np.float64:
+            vals = tau.tolist()
+            for v in vals:
+                if not math.isfinite(v):
+                    raise CommandError(f"effort: contains NaN or inf: {vals}")
+        else:
+            vals = validate_vector(tau, N_JOINTS, "effort").tolist()
+        for i in self._passive_idx:
+            if vals[i] != 0.0:
+                bad = [JOINT_NAMES[j] for j in self._passive_idx if vals[j] != 0.0]
+                raise CommandError(f"effort on passive joint(s) {', '.join(bad)} refused; they have no actuator")
+        return vals
 
     def _apply(self, decision: Decision) -> NDArray[np.float64]:
         """Write ``decision`` to the backend, mirroring new latched faults."""
@@ -276,6 +294,11 @@ class SupervisedPlatform(Platform):
             inner.raise_fault(f0.code, f0.cause, axis=f0.axis)
         tau = decision.effort
         if inner.mode in EFFORT_MODES:
+            if self._plain_command:
+                # the base's command_effort would validate again: write directly (same bookkeeping)
+                inner._requested = tau
+                inner._applied = np.asarray(inner._write_effort(tau.copy()), dtype=float)
+                return inner._applied.copy()
             return inner.command_effort(tau)
         # FAULTED / IDLE: only a brake may be nonzero; the base refuses effort
         # outside effort modes, so the brake is written through the backend hook.

@@ -13,6 +13,9 @@ Rules, in order (units SI, joint order ``d1, d2, theta, phi, psi``):
 
 1. Latched faults (watchdog, velocity, stale telemetry, e-stop, any latched
    fault the device reported) stop user effort until :meth:`Supervisor.clear_faults`.
+   The velocity threshold watches homed joints (before its encoder is
+   referenced a joint's reading may jump at the switch latch, and homing
+   effort is bounded anyway).
    A velocity fault applies a *brake*: viscous damping ``-b dq`` (bounded by
    the continuous rating) while the joint still moves, like a haptic SDK's
    brake mode; an e-stop applies exactly zero.
@@ -261,6 +264,7 @@ class Supervisor:
         self._seq: int | None = None
         self._t_enter = 0.0
         self._was_effort_mode = False
+        self._armed = False
         self._latched: list[Fault] = []
         self._last: Decision | None = None
 
@@ -361,6 +365,7 @@ class Supervisor:
         if effort_mode and not self._was_effort_mode:
             if req is None:  # nothing held across a disable / fault: start from zero
                 self._req = [0.0] * N_JOINTS
+            self._armed = False  # the watchdog arms with the first command of this session
             self._t_enter = self._t_wd = t
             self._t_seq = t
             self._seq = state.seq
@@ -381,7 +386,7 @@ class Supervisor:
             if not finite:
                 self._latch(FaultCode.SENSOR, "joint state contains NaN or inf", t)
             wd = L.watchdog_period
-            if wd is not None and t - self._t_wd >= wd:
+            if wd is not None and self._armed and t - self._t_wd >= wd:
                 self._latch(FaultCode.WATCHDOG, f"no command for {t - self._t_wd:.3f} s (watchdog period {wd:g} s)", t)
             sp = L.stale_period
             if sp is not None and t - self._t_seq >= sp:
@@ -389,8 +394,9 @@ class Supervisor:
                             f"no new telemetry sample for {t - self._t_seq:.3f} s (limit {sp:g} s)", t)
             if finite:
                 vt = L.velocity_threshold
+                homed = state.homed
                 for i in act:
-                    if abs(dq[i]) > vt[i]:
+                    if homed[i] and abs(dq[i]) > vt[i]:
                         self._latch(FaultCode.VELOCITY,
                                     f"{self._names[i]} speed {abs(dq[i]):.3g} above threshold {vt[i]:.3g}", t, axis=i)
         if req is not None:
@@ -398,6 +404,7 @@ class Supervisor:
             # after the previous one trips it too (no cycle saw the gap otherwise)
             self._req = req
             self._t_wd = t
+            self._armed = effort_mode
         new = tuple(self._latched[n_before:])
         held = self._req
         out = [0.0] * N_JOINTS

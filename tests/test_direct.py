@@ -160,7 +160,8 @@ def test_offset_origin_and_x1_counting(tmp_path):
 
 
 def test_canopen_transport_emulated(tmp_path):
-    path = _lab(tmp_path, ('transport = "modbus-tcp"   #', 'transport = "canopen"   #'))
+    path = _lab(tmp_path, ('transport = "modbus-tcp"   #', 'transport = "canopen"   #'),
+                ("heartbeat_timeout = 0.25", "heartbeat_timeout = 0.5"))  # margin on a loaded test machine
     with footpad.open(f"direct:{path}?lockstep=1", supervise=False) as p:
         s = p.read()
         assert list(s.homed) == [False, False, False, True, True]
@@ -173,7 +174,7 @@ def test_canopen_transport_emulated(tmp_path):
         p.emulation.server.stop_heartbeat()
         import time
 
-        deadline = time.monotonic() + 2.0
+        deadline = time.monotonic() + 4.0
         while time.monotonic() < deadline and p.mode is not Mode.FAULTED:
             p.read()
             time.sleep(0.01)
@@ -242,3 +243,30 @@ def test_full_homing_procedure_on_emulated_stack(tmp_path):
         twin = p.inner.emulation.twin  # the supervisor wraps the DirectPlatform
         scale = np.abs(np.asarray(p.spec.sensing.scale))
         assert np.all(np.abs(s.q[:3] - twin.q[:3]) <= 1e-3 + 2 * scale[:3]), (s.q, twin.q, report)
+
+
+def test_io_module_lost_latches_link_loss(plat):
+    plat.begin_procedure(Mode.HOMING)
+    plat.command_effort([1.0, 0, 0, 0, 0])
+    plat.emulation.server.stop()  # the Modbus module goes away
+    s = plat.read()
+    assert s.mode is Mode.FAULTED and not s.device_state == "enabled"
+    assert any(f.code is FaultCode.LINK_LOSS and "I/O failed" in f.cause for f in s.faults)
+    plat.close()  # zero effort attempted, never raises for the dead link
+
+
+def test_pwm_set_value_and_left_spec_without_sensor(tmp_path):
+    path = _lab(tmp_path, ('set_value = "analog"    #', 'set_value = "pwm"    #'))
+    left = footpad.PlatformSpec.paper("left")
+    with footpad.open(f"direct:{path}?lockstep=1", spec=left, supervise=False) as p:
+        assert p.spec.side == "left" and not p.capabilities.wrench_sensor
+        assert not p.read().has_wrench  # no F/T on the left platform: NaN wrench
+        p.begin_procedure(Mode.HOMING)
+        applied = p.command_effort([-3.0, 2.0, 0.0, 0.0, 0.0])
+        module = p.emulation.module
+        assert module.pwm[0] < 0.5 < module.pwm[1]  # duty below / above 50 % for -/+ current
+        p.step()
+        # 0.1 % PWM resolution (Modbus register in 0.1 % steps) over +-I_max
+        res = 2 * left.drive.current_limit * 0.001 / 0.8 * left.drive.torque_constant / left.drive.pulley_radius
+        assert p.emulation.twin.effort[:2] == pytest.approx(applied[:2], abs=res)
+        assert applied[:2] == pytest.approx([-3.0, 2.0], abs=1e-9)

@@ -157,7 +157,8 @@ def test_ls7366_counts_quantize_with_side_scale_and_sign(side: str, signs, scale
     for axis, d, sgn, sc in zip(("x", "y", "phi"), (dx, dy, dpitch), signs, scales):
         assert fw.counters[axis] == math.floor(sgn * d / sc + 1e-9)
     # the filtered position converges to the quantised one (within one count)
-    fw.advance_to(1.0)
+    for k in range(1, 101):
+        fw.advance_to(0.002 + 0.01 * k)
     pos = fw.positions()
     for axis, d, sc in zip(("x", "y", "phi"), (dx, dy, dpitch), scales):
         assert abs(pos[axis] - d) <= sc * 1.01
@@ -173,8 +174,8 @@ def test_soft_potentiometers_are_12_bit() -> None:
         q = plant.q
         q[3] = math.radians(roll_deg)
         plant._q = q
-        for _ in range(40):  # 2 s: the heavy filter settles
-            t += 0.05
+        for _ in range(200):  # 2 s: the heavy filter settles
+            t += 0.01
             fw.advance_to(t)
         assert 0 <= fw.adc["theta"] <= 4095
         step = 70.0 / 4096  # the spec's roll span over the 12-bit ADC

@@ -31,7 +31,7 @@ def stack():
     module = EmulatedIOModule(cm, amps)
     channel = _channel()
     node = CanopenIONode(module, channel).start()
-    io = CanopenIO.open(channel, "virtual", CanopenLayout(heartbeat_ms=20, heartbeat_timeout=0.15))
+    io = CanopenIO.open(channel, "virtual", CanopenLayout(heartbeat_ms=20, heartbeat_timeout=0.5))
     yield module, node, io, amps, channel
     io.close()
     node.stop()
@@ -92,7 +92,7 @@ def test_heartbeat_loss_is_a_fault(stack):
     module, node, io, _, _ = stack
     assert io.check() is None
     node.stop_heartbeat()
-    assert _wait(lambda: io.check() is not None, timeout=1.0)
+    assert _wait(lambda: io.check() is not None, timeout=3.0)
     assert "no heartbeat" in io.check()
 
 

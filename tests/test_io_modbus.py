@@ -250,3 +250,58 @@ def test_modbus_reply_fuzz_never_crashes(garbage, reply, what):
         assert io.stats.errors >= 1  # every failure is counted
     finally:
         io.close()
+
+
+def test_rtu_over_a_real_serial_line():
+    """ModbusIO.rtu (pymodbus serial client) <-> pymodbus RTU server, over two
+    pseudo-terminals joined by a byte pump (a null-modem cable)."""
+    import os
+    import select
+    import tty
+
+    fds = []
+    paths = []
+    for _ in range(2):
+        master, slave = os.openpty()
+        tty.setraw(master)
+        tty.setraw(slave)
+        fds.append((master, slave))
+        paths.append(os.ttyname(slave))
+    stop = threading.Event()
+
+    def pump():
+        a, b = fds[0][0], fds[1][0]
+        while not stop.is_set():
+            ready, _, _ = select.select([a, b], [], [], 0.05)
+            for fd in ready:
+                try:
+                    data = os.read(fd, 4096)
+                    os.write(b if fd == a else a, data)
+                except OSError:
+                    return
+
+    t = threading.Thread(target=pump, daemon=True)
+    t.start()
+    cm = ChannelMap()
+    module = EmulatedIOModule(cm, default_amplifiers(cm))
+    node = ModbusIONode(module, serial_port=paths[1])
+    node.start()
+    io = None
+    try:
+        io = ModbusIO.rtu(paths[0], baudrate=115200, timeout=0.5)
+        io.write_analog({1: -6.5})
+        io.write_digital({1: True})
+        assert module.ao[1] == pytest.approx(-6.5, abs=1e-3) and module.do[1]
+        module.set_switch(2, True)  # DI 5
+        assert io.read_digital([5, 0]) == [True, True]
+        # amplifier 1 enabled at -6.5 V of +-10 V over +-5 A: -3.25 A, monitor -2.6 V of +-4 V
+        assert io.read_analog([1]) == pytest.approx([-2.6], abs=1e-3)
+    finally:
+        if io is not None:
+            io.close()
+        node.stop()
+        stop.set()
+        t.join(1.0)
+        for m, s in fds:
+            os.close(m)
+            os.close(s)

@@ -77,7 +77,8 @@ def test_bad_parameters_name_the_problem_and_the_accepted_values(url, fragment):
 
 
 def test_parameter_helpers():
-    p = ParsedURL(raw="x:y?a=on&b=3&c=2.5&d=q", scheme="x", target="y", params={"a": "on", "b": "3", "c": "2.5", "d": "q"})
+    params = {"a": "on", "b": "3", "c": "2.5", "d": "q"}
+    p = ParsedURL(raw="x:y?a=on&b=3&c=2.5&d=q", scheme="x", target="y", params=params)
     assert p.take_bool("a", False) is True
     assert p.take_int("b", 0) == 3
     assert p.take_float("c", 0.0) == 2.5

@@ -128,10 +128,13 @@ def test_fuzz_truncated_frames(topic: int, payload: bytes, data: st.DataObject) 
     good = encode_frame(topic, payload)
     other = encode_frame(125, bytes(range(72)))
     cut = data.draw(st.integers(1, len(other) - 1))
-    stream = other[:cut] + good + other + good
+    stream = other[:cut] + good + other + good + other + good
     frames, _ = _decode_all(stream, [])
     _assert_verbatim(frames, stream)
     got = [(f.topic, f.data) for f in frames]
+    # the truncated header may (1 in 256) complete into a false frame with valid
+    # checksums made of the following bytes (an 8-bit checksum cannot tell); it
+    # spans at most 80 bytes, so the stream is back in sync right after it
     assert got[-2:] == [(125, bytes(range(72))), (topic, payload)]
 
 

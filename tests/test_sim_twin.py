@@ -173,7 +173,8 @@ def test_passive_friction_is_viscous():
 def test_saturation_caps_effort(twin):
     applied = twin.apply_effort([100.0, -100.0, 5.0, 0.0, 0.0])
     k = RIGHT.drive.current_limit * RIGHT.drive.torque_constant
-    expected = np.array([k / RIGHT.drive.pulley_radius, -k / RIGHT.drive.pulley_radius, k * RIGHT.drive.pitch_reduction, 0, 0])
+    r, n = RIGHT.drive.pulley_radius, RIGHT.drive.pitch_reduction
+    expected = np.array([k / r, -k / r, k * n, 0, 0])
     assert np.allclose(applied, expected)
     assert np.allclose(twin.effort, expected)
     assert twin.saturated.tolist() == [True, True, True, False, False]
@@ -447,7 +448,10 @@ def test_ft_quantises_and_clips():
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.floats(-1.5, 1.5), min_size=5, max_size=5), st.lists(st.integers(-5000, 5000), min_size=5, max_size=5))
+@given(
+    st.lists(st.floats(-1.5, 1.5), min_size=5, max_size=5),
+    st.lists(st.integers(-5000, 5000), min_size=5, max_size=5),
+)
 def test_joint_sensors_fast_path_matches_the_sensor_classes(q, counts):
     from footpad.sim.sensors import JointSensors
 
@@ -458,3 +462,63 @@ def test_joint_sensors_fast_path_matches_the_sensor_classes(q, counts):
     assert np.array_equal(js.measured(), js.read(q))
     enc = IncrementalEncoder(RIGHT.sensing.scale[0], RIGHT.sensing.sign[0], q0[0], counts[0])
     assert js.measured()[0] == enc.read(q[0])
+
+
+def test_pre_step_hook_applies_external_forces_every_physics_step():
+    """A constant 10 N along d1's axis through a pre-step hook, 2 substeps
+    per period, no gravity: the carriage accelerates as M^-1 J^T F says."""
+    spec = zero_gravity(RIGHT)
+    dyn = Dynamics(spec)
+    q = np.array(spec.center)
+    F = np.array([0.0, 10.0, 0.0])
+    with Twin(spec, substeps=2) as tw:
+        tw.reset(q)
+        calls = []
+
+        def push(twin):
+            calls.append(twin.t)
+            pb = twin.pybullet
+            pb.applyExternalForce(twin.body, twin.tip_link, F.tolist(), twin.tip.tolist(), pb.WORLD_FRAME,
+                                  physicsClientId=twin.client)
+
+        tw.add_pre_step(push)
+        tw.step(1)
+        a = tw.dq / tw.dt
+        tw.remove_pre_step(push)
+        tw.step(1)
+    assert len(calls) == 2
+    expected = np.linalg.solve(dyn.mass_matrix(q), kinematics.jacobian(q, spec).T @ F)
+    assert np.allclose(a, expected, rtol=0, atol=1e-3 * np.abs(expected).max())
+
+
+def test_reset_refuses_positions_beyond_the_stops(twin):
+    with pytest.raises(CommandError, match="theta"):
+        twin.reset(np.array([0.0, 0.0, 2.0, 0.0, 0.0]))
+    with pytest.raises(CommandError, match="q0"):
+        Twin(RIGHT, q0=[0.5, 0, 0, 0, 0])
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.floats(0.0, 1.0), min_size=5, max_size=5))
+def test_twin_urdf_is_the_same_model_as_pinocchios(u):
+    """The URDF the twin loads (pybullet=True, compact=True), read by
+    Pinocchio, has the default URDF's tip, mass matrix and gravity."""
+    import pinocchio as pin
+
+    from footpad.urdf import TIP_LINK, urdf_string
+
+    q = LO + (HI - LO) * np.array(u)
+    out = []
+    for kw in ({}, {"pybullet": True, "compact": True}):
+        model = pin.buildModelFromXML(urdf_string(RIGHT, **kw))
+        model.gravity.linear = np.array(RIGHT.inertia.gravity)
+        data = model.createData()
+        pin.framesForwardKinematics(model, data, q)
+        tip = data.oMf[model.getFrameId(TIP_LINK)].translation.copy()
+        M = pin.crba(model, data, q)
+        out.append((tip, np.triu(M) + np.triu(M, 1).T, pin.computeGeneralizedGravity(model, data, q).copy()))
+    (t0, M0, g0), (t1, M1, g1) = out
+    assert np.allclose(t0, kinematics.tip_position(q, RIGHT), atol=1e-9)
+    assert np.allclose(t1, t0, atol=1e-9)
+    assert np.allclose(M1, M0, rtol=1e-7, atol=1e-10)
+    assert np.allclose(g1, g0, rtol=1e-7, atol=1e-9)

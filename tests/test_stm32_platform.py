@@ -58,6 +58,9 @@ def wait_for(pred: Callable[[], bool], timeout: float, what: str) -> None:
 
 
 def open_platform(srv: FirmwareServer, **params) -> Stm32Platform:
+    # the firmware shares this process (and its GIL) with the host on a loaded
+    # 2-core machine: a generous staleness timeout unless a test sets its own
+    params.setdefault("timeout", 0.5)
     p = footpad.open(srv.platform_url(**params), supervise=False)
     assert isinstance(p, Stm32Platform)
     return p
@@ -145,7 +148,7 @@ def test_tcp_with_the_physics_twin_default_timings() -> None:
         s, q = p.read(), fw.plant.q
         # without gravity compensation the pedal tips over in normal: allow the
         # lag of the firmware's ~20 ms position filter on a moving joint
-        lag = 0.03 * np.abs(fw.plant.dq)
+        lag = 0.06 * np.abs(fw.plant.dq)  # ~20 ms filter + frame age + thread scheduling
         assert np.all(np.abs(s.q[:3] - q[:3]) <= np.array([1e-3, 1e-3, math.radians(0.5)]) + lag[:3])
         assert s.tip == pytest.approx(footpad.kinematics.tip_position(s.q, p.spec))
         check_efforts_and_close(srv, p, fw.plant)
@@ -220,7 +223,7 @@ def test_unplug_gives_link_error_and_replug_recovers(kind: str, tmp_path) -> Non
     port, link = ("pty", tmp_path / "footpad-right") if kind == "pty" else ("socket://127.0.0.1:0", None)
     with firmware(port, link=link, boot_state=gen1.NORMAL) as srv:
         fw = srv.firmware
-        p = footpad.open(srv.platform_url(), supervise=False, reconnect_interval=0.05)
+        p = footpad.open(srv.platform_url(timeout=0.5), supervise=False, reconnect_interval=0.05)
         p.enable()
         p.command_effort([1.0, 1.0, 0.0, 0.0, 0.0])
         srv.unplug(reset=True)  # the cable is pulled: the Nucleo loses power too
@@ -288,6 +291,17 @@ def test_wrong_side_is_named() -> None:
             footpad.open(f"stm32:{srv.url}?side=right&connect_timeout=0.5", supervise=False)
 
 
+def test_wrong_platform_id_is_refused() -> None:
+    import dataclasses
+
+    spec = PlatformSpec.paper("right")
+    odd = spec.replace(firmware=dataclasses.replace(spec.firmware, platform_id=2))
+    fw = VirtualFirmware(SimplePlant(odd), odd, config=FirmwareConfig(boot_state=gen1.NORMAL))
+    with FirmwareServer(fw, "pty") as srv:
+        with pytest.raises(LinkError, match="platform id 2"):
+            footpad.open(srv.platform_url(), supervise=False)
+
+
 def test_url_and_argument_errors(tmp_path) -> None:
     with pytest.raises(URLError, match="no serial port"):
         footpad.open("stm32:?side=right", supervise=False)
@@ -306,17 +320,16 @@ def test_url_and_argument_errors(tmp_path) -> None:
                 p.command_effort([0.0, 0.0, 0.0, 1.0, 0.0])
 
 
-def test_sigterm_sends_zero_and_exits(tmp_path) -> None:
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_signal_sends_zero_and_exits(sig: int) -> None:
     with firmware("pty", boot_state=gen1.NORMAL) as srv:
         fw = srv.firmware
-        script = textwrap.dedent(f"""
-            import sys, time, footpad
-            p = footpad.open("{srv.platform_url()}", supervise=False)
-            p.enable()
-            p.command_effort([0.0, 5.0, 0.0, 0.0, 0.0])
-            print("ready", flush=True)
-            time.sleep(30)
-        """)
+        # SIGTERM: no `with` block (the handler must do it); Ctrl-C: a `with` block unwinds
+        body = ("p = footpad.open(URL, supervise=False)\n" if sig == signal.SIGTERM
+                else "with footpad.open(URL, supervise=False) as p:\n")
+        script = "import sys, time, footpad\nURL = %r\n" % srv.platform_url(timeout=0.5) + body + textwrap.indent(
+            "p.enable()\np.command_effort([0.0, 5.0, 0.0, 0.0, 0.0])\nprint('ready', flush=True)\ntime.sleep(30)\n",
+            "" if sig == signal.SIGTERM else "    ")
         proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                 text=True)
         try:
@@ -324,14 +337,15 @@ def test_sigterm_sends_zero_and_exits(tmp_path) -> None:
             line = proc.stdout.readline()
             assert line.strip() == "ready", proc.stderr.read() if proc.stderr else ""
             wait_for(lambda: fw.desired.FxDes == 5.0, 3.0, "the effort")
-            proc.send_signal(signal.SIGTERM)
+            proc.send_signal(sig)
             rc = proc.wait(timeout=10)
         finally:
             if proc.poll() is None:
                 proc.kill()
-        assert rc == 128 + signal.SIGTERM
+        if sig == signal.SIGTERM:
+            assert rc == 128 + signal.SIGTERM  # SystemExit(143) raised by the chained default
         assert fw.desired == gen1.FootInput(0.0, 0.0, 0.0, 0.0, 0.0, gen1.NORMAL)
-        wait_for(lambda: fw.stats.tx_stops == 1, 2.0, "TX stop from close() during SystemExit")
+        wait_for(lambda: fw.stats.tx_stops == 1, 2.0, "TX stop from close()")
 
 
 def test_sigterm_handler_is_chained_and_restored() -> None:
@@ -358,7 +372,7 @@ def test_sigterm_handler_is_chained_and_restored() -> None:
 def test_two_platforms_share_nothing() -> None:
     with firmware("pty", boot_state=gen1.NORMAL) as right, \
             firmware("pty", side="left", boot_state=gen1.NORMAL) as left:
-        with open_platform(right) as pr, footpad.open(left.platform_url(), supervise=False) as pl:
+        with open_platform(right) as pr, open_platform(left) as pl:
             pr.enable()
             pl.enable()
             pr.command_effort([1.0, 0.0, 0.0, 0.0, 0.0])

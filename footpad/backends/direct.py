@@ -323,6 +323,7 @@ class EmulatedStack:
         self.advance(due)
 
     def close(self) -> None:
+        """Stop the emulated box and I/O server, close the twin."""
         for stop in (getattr(self.box, "close", None), getattr(self.server, "stop", None)):
             if stop is not None:
                 try:
@@ -388,13 +389,12 @@ class DirectPlatform(Platform):
         self._t_prev: float | None = None
         self._q_ref = np.zeros(N_JOINTS)
         self._effort = np.zeros(N_JOINTS)
-        self._tool = None
-        self._wrench_rot = bool(netft is not None)
         self.cycles = 0  #: completed device reads
 
     # ------------------------------------------------------------------ time
 
     def clock(self) -> float:
+        """Twin time in lockstep emulation, else ``time.monotonic()`` [s]."""
         if self._lockstep and self.emulation is not None:
             return self.emulation.twin.t
         return time.monotonic()
@@ -506,6 +506,12 @@ class DirectPlatform(Platform):
             sample = self.netft.read(timeout=0.05)
         except FootpadError as exc:
             faults.append(Fault(FaultCode.SENSOR, f"Net F/T: {exc}", t, latched=False))
+            return np.full(6, np.nan)
+        age = time.monotonic() - sample.t
+        stale = float(self.config.netft.get("stale_timeout", 0.1))
+        if age > stale:
+            faults.append(Fault(FaultCode.SENSOR, f"Net F/T: newest sample is {age:.3f} s old (> {stale} s); "
+                                "stream stopped or cable unplugged", t, latched=False))
             return np.full(6, np.nan)
         if sample.status != 0:
             faults.append(Fault(FaultCode.SENSOR, f"Net F/T status 0x{sample.status:08X}", t))

@@ -96,7 +96,9 @@ class SimPlatform(Platform):
             self._mode = Mode.CLOSED  # nothing to zero: no plant was created
             self._finalizer.detach()
             raise
-        counts = (0,) * N_JOINTS if power_up_counts is None else tuple(int(c) for c in np.asarray(power_up_counts).reshape(N_JOINTS))
+        counts = (0,) * N_JOINTS
+        if power_up_counts is not None:
+            counts = tuple(int(c) for c in np.asarray(power_up_counts).reshape(N_JOINTS))
         self.sensors = JointSensors(spec, self.twin.q, dt, counts)
         if homed:
             q = self.twin.q
@@ -133,9 +135,13 @@ class SimPlatform(Platform):
         )
 
     def _write_effort(self, tau: NDArray[np.float64]) -> NDArray[np.float64]:
-        applied = self.twin.apply_effort(tau)
-        sat = self.twin.saturated
-        self._limits = tuple(self._sat_names[i] for i in range(N_JOINTS) if sat[i]) if sat.any() else ()
+        twin = self.twin
+        applied = twin.apply_effort(tau)
+        if twin.any_saturated:
+            sat = twin.saturated
+            self._limits = tuple(self._sat_names[i] for i in range(N_JOINTS) if sat[i])
+        else:
+            self._limits = ()
         return applied
 
     def _close_device(self) -> None:

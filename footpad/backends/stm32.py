@@ -13,7 +13,8 @@ parameter           default   meaning
 ``connect_timeout`` 5         [s] to wait for negotiation and first telemetry
 =================== ========= ===============================================
 
-Keyword options of :func:`open_stm32`: ``profile`` (a
+Keyword options of :func:`open_stm32` (``footpad.open(url, **options)``):
+``baud``, ``timeout``, ``connect_timeout`` (override the URL), ``profile`` (a
 :class:`~footpad.drivers.gen1.MessageProfile`, default gen1), ``period``
 (the control period of :meth:`~footpad.platform.Platform.step`),
 ``sigterm`` (install the SIGTERM zero-effort handler, default True),
@@ -135,8 +136,10 @@ class Stm32Platform(Platform):
         self._state_des = gen1.NORMAL
         self._state_pending = False
         self._wrong_id_reported = False
+        self._wrong_id_count = 0
+        self._last_bad_id = 0
         self._opened_at = time.monotonic()
-        #: monotonic arrival time of each telemetry frame is in ``last_arrival``
+        #: host ``time.monotonic()`` [s] when the newest telemetry frame was decoded
         self.last_arrival = 0.0
 
         import serial  # pyserial
@@ -161,9 +164,13 @@ class Stm32Platform(Platform):
             session.wait_configured(connect_timeout)
             deadline = time.monotonic() + connect_timeout
             while self._sample is None:
+                if self._wrong_id_count >= 20:
+                    raise LinkError(f"{self.url}: the firmware reports platform id {self._last_bad_id}, the spec of "
+                                    f"side {spec.side} expects {spec.firmware.platform_id}: wrong platform or spec?")
                 if time.monotonic() > deadline:
-                    raise LinkError(f"{self.url}: negotiated, but no {profile.output.type} on {self.output_topic} "
-                                    f"within {connect_timeout:g} s")
+                    raise LinkError(f"{self.url}: negotiated, but no valid {profile.output.type} on "
+                                    f"{self.output_topic} within {connect_timeout:g} s "
+                                    f"({self._bad_frames} implausible frames dropped)")
                 time.sleep(0.002)
         except BaseException:
             session.close()
@@ -227,6 +234,24 @@ class Stm32Platform(Platform):
             self._bad_frames += 1
             return
         state = int(v[self._state_idx])
+        pid = int(v[self._id_idx])
+        if pid != self.spec.firmware.platform_id or state not in self.profile.states or \
+                not np.all(np.isfinite(v)):
+            # an 8-bit checksum lets about 1 in 256 truncated frames through as a
+            # false frame: drop implausible telemetry; a steady wrong id is a wrong platform
+            self._bad_frames += 1
+            self._last_bad_id = pid
+            self._wrong_id_count = self._wrong_id_count + 1 if pid != self.spec.firmware.platform_id else 0
+            if self._wrong_id_count >= 20 and not self._wrong_id_reported:
+                self._wrong_id_reported = True
+                if self._try_lock():
+                    try:
+                        self.raise_fault(FaultCode.DEVICE, f"firmware reports platform id {pid}, the spec of side "
+                                         f"{self.spec.side} expects {self.spec.firmware.platform_id}: wrong platform?")
+                    finally:
+                        self._lock.release()
+            return
+        self._wrong_id_count = 0
         self._sample_id += 1
         self._sample = _Sample(t, v[self._pos_idx] * self._factor, v[self._vel_idx] * self._factor,
                                v[self._eff_idx] * self._eff_sign, state, float(v[0] + v[1] * 1e-9), self._sample_id)
@@ -234,15 +259,6 @@ class Stm32Platform(Platform):
         self._stale = False
         if self._state_pending and state == self._state_des:
             self._state_pending = False
-        pid = int(v[self._id_idx])
-        if pid != self.spec.firmware.platform_id and not self._wrong_id_reported:
-            self._wrong_id_reported = True
-            if self._try_lock():
-                try:
-                    self.raise_fault(FaultCode.DEVICE, f"firmware reports platform id {pid}, the spec of side "
-                                     f"{self.spec.side} expects {self.spec.firmware.platform_id}: wrong platform?")
-                finally:
-                    self._lock.release()
         if self._hooks and self._try_lock():
             try:
                 if not self.closed:
@@ -314,19 +330,20 @@ class Stm32Platform(Platform):
         return DeviceReading(t=s.t, q=s.q.copy(), dq=s.dq.copy(), effort=s.effort.copy(), homed=homed,
                              faults=faults, device_state=name, fresh=fresh)
 
-    def _send(self, tau: NDArray[np.float64], state_des: int) -> None:
+    def _send(self, tau: NDArray[np.float64], state_des: int, force: bool = False) -> None:
         msg = self.to_input(tau, state_des)
-        self.session.publish(self.input_topic, gen1.encode_input(msg))
+        self.session.publish(self.input_topic, gen1.encode_input(msg), force=force)
 
     def _write_effort(self, tau: NDArray[np.float64]) -> NDArray[np.float64]:
-        self._check_link()
         s = self._sample
         dev = s.state if s is not None else gen1.NORMAL
         if self._stopping:
-            # the exit / stop path: zero wrench in normal (the only effort-free state)
+            # the exit / stop path: zero wrench in normal (the only effort-free
+            # state), sent even during a re-negotiation
             self._state_des, self._state_pending = gen1.NORMAL, dev != gen1.NORMAL
-            self._send(np.zeros(N_JOINTS), gen1.NORMAL)
+            self._send(np.zeros(N_JOINTS), gen1.NORMAL, force=True)
             return np.zeros(N_JOINTS)
+        self._check_link()
         if dev in (gen1.HOMING, gen1.CENTERING) and not self._state_pending:
             return np.zeros(N_JOINTS)  # the firmware ignores the wrench while it homes / centers
         state_des = self._state_des if self._state_pending else dev
@@ -351,6 +368,13 @@ class Stm32Platform(Platform):
             self._stopping = False
 
     # ------------------------------------------------------------ public
+
+    @property
+    def last_stamp(self) -> float:
+        """Device time stamp [s] of the newest FootOutputMsg (the firmware's
+        host-synced clock); pairs with :attr:`last_arrival` (host monotonic)."""
+        s = self._sample
+        return s.stamp if s is not None else math.nan
 
     @property
     def link_up(self) -> bool:
@@ -438,7 +462,7 @@ class Stm32Platform(Platform):
             p = ref()
             if p is not None and not p.closed:
                 try:
-                    p._send(np.zeros(N_JOINTS), gen1.NORMAL)
+                    p._send(np.zeros(N_JOINTS), gen1.NORMAL, force=True)
                 except Exception:
                     pass
             if callable(prev):
@@ -480,7 +504,7 @@ def _weak(ref: "weakref.ref[Stm32Platform]", name: str) -> Callable[..., None]:
 def _gc_zero(session: RosserialSession, topic: str, profile: gen1.MessageProfile) -> None:
     """Finalizer: the platform was garbage-collected without close()."""
     try:
-        session.publish(topic, gen1.encode_input(gen1.FootInput(stateDes=gen1.NORMAL)))
+        session.publish(topic, gen1.encode_input(gen1.FootInput(stateDes=gen1.NORMAL)), force=True)
     except Exception:
         pass
     try:
@@ -500,9 +524,13 @@ def open_stm32(parsed: ParsedURL, *, spec: PlatformSpec | None = None, **options
     timeout = parsed.take_float("timeout", 0.1, minimum=0.001)
     connect_timeout = parsed.take_float("connect_timeout", 5.0, minimum=0.01)
     parsed.finish()
-    unknown = sorted(set(options) - set(_OPTIONS))
+    unknown = sorted(set(options) - set(_OPTIONS) - {"baud", "timeout", "connect_timeout"})
     if unknown:
-        raise URLError(f"stm32: unknown option(s) {', '.join(unknown)}; accepted: {', '.join(_OPTIONS)}")
+        raise URLError(f"stm32: unknown option(s) {', '.join(unknown)}; accepted: "
+                       f"{', '.join(_OPTIONS + ('baud', 'timeout', 'connect_timeout'))}")
+    baud = int(options.pop("baud", baud))
+    timeout = float(options.pop("timeout", timeout))
+    connect_timeout = float(options.pop("connect_timeout", connect_timeout))
     if spec is None:
         spec = PlatformSpec.paper(side)  # type: ignore[arg-type]
     elif spec.side != side:

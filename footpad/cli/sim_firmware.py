@@ -1,9 +1,87 @@
-"""CLI commands (filled in by the issue that owns them)."""
+"""``footpad sim firmware``: run the virtual first-generation STM32 firmware.
+
+    footpad sim firmware --side right --port pty
+    footpad sim firmware --side left --port socket://127.0.0.1:7001
+
+prints the ``stm32:`` URL to open (``footpad.open(url)`` in another
+process) and runs until Ctrl-C.
+"""
 
 from __future__ import annotations
 
+import time
+from typing import Optional
+
 import typer
+
+from ._common import footpad_errors
 
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to ``app``."""
+    """Add the ``firmware`` command to the ``sim`` sub-app ``app``."""
+
+    @app.command("firmware")
+    @footpad_errors
+    def firmware(
+        side: str = typer.Option("right", "--side", help="Platform side: right or left."),
+        port: str = typer.Option("pty", "--port", help="'pty' or 'socket://127.0.0.1:PORT' (PORT 0 = any free)."),
+        baud: int = typer.Option(230400, "--baud", help="UART baud rate the output is paced to (8N1)."),
+        link: Optional[str] = typer.Option(None, "--link", help="Keep a symlink to the pty at this path "
+                                           "(like a udev rule's /dev/footpad-right)."),
+        plant: str = typer.Option("twin", "--plant", help="'twin' (pybullet) or 'simple' (numpy, no gravity)."),
+        boot_state: str = typer.Option("homing", "--boot-state", help="State after power-up: homing, centering "
+                                       "or normal (the real firmware starts in homing)."),
+        timer_scale: float = typer.Option(1.0, "--timer-scale", help="Scale the rosserial timers (2.5 s time "
+                                          "requests, 11 s sync timeout)."),
+        stamp: str = typer.Option("sync", "--stamp", help="FootOutputMsg stamp: 'sync' (host-synced, like the "
+                                  "firmware) or 'monotonic' (time.monotonic(), for latency benchmarks).", hidden=True),
+        duration: float = typer.Option(0.0, "--duration", help="Stop after this many seconds (0 = until Ctrl-C).",
+                                       hidden=True),
+    ) -> None:
+        """Serve a virtual STM32 firmware on a pty or TCP port until Ctrl-C."""
+        from ..drivers import gen1
+        from ..sim.firmware import FirmwareConfig, SimplePlant, VirtualFirmware
+        from ..sim.serial_port import FirmwareServer
+        from ..spec import PlatformSpec
+
+        if side not in ("right", "left"):
+            raise typer.BadParameter(f"--side must be right or left, got {side!r}")
+        if plant not in ("twin", "simple"):
+            raise typer.BadParameter(f"--plant must be twin or simple, got {plant!r}")
+        if boot_state not in gen1.STATE_CODES:
+            raise typer.BadParameter(f"--boot-state must be one of {', '.join(gen1.STATE_CODES)}, got {boot_state!r}")
+        if stamp not in ("sync", "monotonic"):
+            raise typer.BadParameter("--stamp must be sync or monotonic")
+        if not timer_scale > 0:
+            raise typer.BadParameter("--timer-scale must be positive")
+        spec = PlatformSpec.paper(side)  # type: ignore[arg-type]
+        if plant == "twin":
+            from ..sim.twin import Twin
+
+            the_plant = Twin(spec)
+        else:
+            the_plant = SimplePlant(spec)  # type: ignore[assignment]
+        config = FirmwareConfig(baud=baud, boot_state=gen1.STATE_CODES[boot_state], timer_scale=timer_scale,
+                                stamp=stamp)
+        fw = VirtualFirmware(the_plant, spec, config=config)
+        try:
+            server = FirmwareServer(fw, port, baud=baud, link=link)
+        except OSError as exc:
+            from ..errors import LinkError
+
+            raise LinkError(f"cannot serve on {port}: {exc}; pick a free port (socket://127.0.0.1:0 = any)") from None
+        with server:
+            typer.echo(server.platform_url() + ("" if baud == 230400 else f"&baud={baud}"))
+            typer.echo(f"virtual {side} firmware ({plant} plant, {baud} baud) on {server.url}; Ctrl-C to stop",
+                       err=True)
+            deadline = time.monotonic() + duration if duration > 0 else None
+            try:
+                while deadline is None or time.monotonic() < deadline:
+                    time.sleep(0.1)
+            finally:
+                s = fw.stats
+                typer.echo(f"sent {s.telemetry} telemetry frames, {s.inputs} inputs received, "
+                           f"{s.time_replies} time replies, state {fw.state_name}", err=True)
+                close = getattr(the_plant, "close", None)
+                if close is not None:
+                    close()

@@ -92,9 +92,11 @@ class MonitorMap:
     volts_range: float = 4.0  #: [V] (the ESCON's analog outputs span -4..+4 V)
 
     def volts_to_current(self, volts: float) -> float:
+        """Monitor voltage [V] -> actual current [A]."""
         return float(volts) / self.volts_range * self.current_range
 
     def current_to_volts(self, current: float) -> float:
+        """Actual current [A] -> monitor voltage [V], clipped to the output range."""
         v = float(current) / self.current_range * self.volts_range
         return max(-self.volts_range, min(self.volts_range, v))
 
@@ -126,6 +128,7 @@ class CurrentLimiter:
 
     @property
     def exhausted(self) -> bool:
+        """True when the peak budget is spent (the limit is the continuous current)."""
         return self.capacity <= 0 or self.used >= self.capacity
 
     def limit(self, current: float, dt: float) -> tuple[float, bool]:
@@ -210,6 +213,7 @@ class EsconStatus:
 
     @property
     def ok(self) -> bool:
+        """True when the channel reports no fault."""
         return self.fault is AmplifierFault.NONE
 
 
@@ -231,6 +235,7 @@ class EsconChannel:
 
     @property
     def enabled(self) -> bool:
+        """True when the host drives the enable line active."""
         return self._enabled
 
     @property

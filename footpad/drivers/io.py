@@ -81,15 +81,19 @@ class IOModule(abc.ABC):
 
     # convenience single-channel forms
     def analog_out(self, channel: int, volts: float) -> None:
+        """Set one analog output [V]."""
         self.write_analog({channel: volts})
 
     def digital_out(self, channel: int, level: bool) -> None:
+        """Set one digital output."""
         self.write_digital({channel: level})
 
     def analog_in(self, channel: int) -> float:
+        """Read one analog input [V] (call :meth:`refresh` first on cached transports)."""
         return self.read_analog([channel])[0]
 
     def digital_in(self, channel: int) -> bool:
+        """Read one digital input (call :meth:`refresh` first on cached transports)."""
         return self.read_digital([channel])[0]
 
     def __enter__(self) -> "IOModule":
@@ -214,6 +218,7 @@ class ChannelMap:
         return cls.from_dict(data.get(table, {}))
 
     def to_dict(self) -> dict[str, list[int]]:
+        """The map as a TOML-ready table."""
         return {f.name: list(getattr(self, f.name)) for f in fields(self)}
 
 

@@ -86,6 +86,7 @@ class CanopenLayout:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "CanopenLayout":
+        """From the ``[io.canopen]`` table of a lab file (unknown keys are an error)."""
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
@@ -93,6 +94,7 @@ class CanopenLayout:
         return cls(**data)
 
     def volts_to_count(self, volts: float) -> int:
+        """Analog value [V] -> INTEGER16 count, saturating."""
         v = float(volts)
         if not math.isfinite(v):
             raise CommandError(f"analog value must be finite, got {volts!r}")
@@ -100,6 +102,7 @@ class CanopenLayout:
         return max(-self.full_scale_count, min(self.full_scale_count, c))
 
     def count_to_volts(self, count: int) -> float:
+        """INTEGER16 count -> analog value [V]."""
         return count / self.full_scale_count * self.full_scale_volts
 
     def analog_pdos(self, n: int) -> list[tuple[int, int]]:

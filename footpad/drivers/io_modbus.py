@@ -64,6 +64,7 @@ class ModbusLayout:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "ModbusLayout":
+        """From the ``[io.modbus]`` table of a lab file (unknown keys are an error)."""
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
@@ -89,12 +90,14 @@ class ModbusLayout:
         return count / self.full_scale_count * self.full_scale_volts
 
     def duty_to_register(self, duty: float) -> int:
+        """PWM duty (0..1) -> register value (``pwm_resolution`` steps)."""
         d = float(duty)
         if not math.isfinite(d) or not 0.0 <= d <= 1.0:
             raise CommandError(f"PWM duty must be within 0..1, got {duty!r}")
         return round(d * self.pwm_resolution)
 
     def register_to_duty(self, register: int) -> float:
+        """Register value -> PWM duty (0..1), clipped."""
         return min(max(register / self.pwm_resolution, 0.0), 1.0)
 
 

@@ -254,7 +254,9 @@ class SpiPort(Protocol):
     """What the driver needs from an SPI port: one full-duplex transaction
     with chip select held for its whole length."""
 
-    def xfer2(self, data: list[int]) -> list[int]: ...
+    def xfer2(self, data: list[int]) -> list[int]:
+        """Clock ``data`` out (MOSI) and return the bytes clocked in (MISO), same length."""
+        ...
 
 
 class LS7366R:
@@ -404,6 +406,7 @@ class SpidevPort:
         return list(self._spi.xfer2(list(data)))
 
     def close(self) -> None:
+        """Close the spidev device."""
         self._spi.close()
 
 
@@ -434,5 +437,6 @@ class PyFtdiPort:
         return list(self._port.exchange(bytes(data), len(data), duplex=True))
 
     def close(self) -> None:
+        """Release the FTDI controller (if this port opened it)."""
         if self._controller is not None:
             self._controller.terminate()

@@ -28,10 +28,11 @@ assumed.
 from __future__ import annotations
 
 import logging
+import select
 import struct
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable, Protocol
 
 from ..errors import ChecksumMismatchError, LinkError, ProtocolError
@@ -240,6 +241,24 @@ def encode_time(t: float) -> bytes:
 # ----------------------------------------------------------------------------
 # the session
 # ----------------------------------------------------------------------------
+
+
+def _read_chunk(port: Any) -> bytes:
+    """Whatever the port has now (blocking up to its timeout for the first byte).
+
+    pyserial's ``socket://`` ports report ``in_waiting`` as 0/1 only, which
+    would mean one Python loop iteration per byte; read their socket directly."""
+    sock = getattr(port, "_socket", None)
+    if sock is not None and hasattr(sock, "recv"):
+        r, _, _ = select.select([sock], [], [], port.timeout if port.timeout is not None else 0.01)
+        if not r:
+            return b""
+        data = sock.recv(4096)
+        if not data:
+            raise LinkError("socket disconnected")
+        return data
+    waiting = port.in_waiting
+    return port.read(waiting if waiting > 0 else 1)
 
 
 class Port(Protocol):
@@ -477,16 +496,19 @@ class RosserialSession:
                 self._drop_port(reason)
                 raise LinkError(f"{self.name}: {reason}") from exc
 
-    def publish(self, topic_name: str, payload: bytes) -> None:
+    def publish(self, topic_name: str, payload: bytes, *, force: bool = False) -> None:
         """Send ``payload`` on a negotiated topic (:class:`LinkError` if the
-        link is down or the topic is not negotiated)."""
+        link is down or the topic is not negotiated).  ``force=True`` also
+        sends during a re-negotiation on the last id the device announced
+        (for safety messages: a rosserial device dispatches subscriber frames
+        even while unconfigured)."""
         pub = self._pubs.get(topic_name)
         if pub is None:
             raise LinkError(f"{self.name}: topic {topic_name!r} was not advertised")
         tid = pub.topic_id
         if self._port is None:
             raise LinkError(f"{self.name}: link down ({self._link_reason})")
-        if tid is None or not self._configured:
+        if tid is None or not (self._configured or force):
             raise LinkError(f"{self.name}: topic {topic_name!r} not negotiated with the device yet")
         self.write_frame(tid, payload)
 
@@ -557,8 +579,7 @@ class RosserialSession:
                 self._emit(self.events.on_link_restored)
                 continue
             try:
-                waiting = port.in_waiting
-                data = port.read(waiting if waiting > 0 else 1)
+                data = _read_chunk(port)
             except Exception as exc:
                 if self._stop.is_set():
                     break

@@ -48,7 +48,7 @@ import logging
 import math
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
@@ -111,16 +111,17 @@ class FirmwareConfig:
     homing_effort: tuple[float, float, float] | None = None  #: Fx [N], Fy [N], Tphi [Nm]; None = per side
     switch_offset: tuple[float, float, float] | None = None  #: X [m], Y [m], pitch [deg] at the switch; None = per side
     # centering PID on x [m], y [m], pitch [deg]   [est]
-    kp: tuple[float, float, float] = (300.0, 300.0, 0.12)
-    ki: tuple[float, float, float] = (60.0, 60.0, 0.15)
-    kd: tuple[float, float, float] = (40.0, 40.0, 0.01)
+    # (gentle: centering from the switches keeps X/Y under ~0.25 m/s on the twin)
+    kp: tuple[float, float, float] = (60.0, 60.0, 0.02)  #: [N/m, N/m, Nm/deg]
+    ki: tuple[float, float, float] = (20.0, 20.0, 0.02)  #: [N/(m s), N/(m s), Nm/(deg s)]
+    kd: tuple[float, float, float] = (60.0, 60.0, 0.01)  #: [N s/m, N s/m, Nm s/deg]
     spring: tuple[float, float, float] = (0.0, 0.0, 0.0)  #: normal_op spring around 0 [N/m, N/m, Nm/deg]
     position_alpha: float = 0.005  #: position low-pass per 10 kHz loop iteration
     velocity_alpha: float = 0.05  #: velocity low-pass per 1 ms difference
     pot_alpha: float = 0.001  #: roll/yaw low-pass per 10 kHz iteration ("heavily filtered") [est]
     boot_state: int = HOMING  #: state after power-up (the firmware's state variable starts at 0)
     stamp: str = "sync"  #: "sync": host-synced time; "monotonic": time.monotonic() (benchmarks)
-    max_catchup: float = 0.1  #: [s] of plant time simulated at most per advance (later steps are skipped)
+    max_catchup: float = 0.02  #: [s] of plant time simulated at most per advance (later steps are skipped)
 
 
 @dataclass(frozen=True)

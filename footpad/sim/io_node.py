@@ -9,7 +9,9 @@
   the plant side sets limit switches and potentiometer voltages.
 * :class:`ModbusIONode` — serves the module with an in-process pymodbus TCP
   server on 127.0.0.1 (ephemeral port by default; ``framer="rtu"`` for RTU
-  framing over TCP), using the layout of :mod:`footpad.drivers.io_modbus`.
+  framing over TCP) or a pymodbus RTU server on a serial device
+  (``serial_port=``, e.g. a pty), using the layout of
+  :mod:`footpad.drivers.io_modbus`.
 * :class:`CanopenIONode` — a CiA 401 node (a ``canopen.LocalNode`` for SDO,
   plus the predefined PDOs, SYNC-driven TPDOs and a heartbeat producer) on a
   python-can bus, ``virtual`` by default.
@@ -95,9 +97,11 @@ class AmplifierModel:
         self.current = max(-c.limits.peak, min(c.limits.peak, i))
 
     def ready_level(self) -> bool:
+        """Electrical level of the ready output (polarity applied)."""
         return self.ready if self.config.ready_active_high else not self.ready
 
     def monitor_volts(self) -> float:
+        """Current-monitor output [V]."""
         return self.config.monitor.current_to_volts(self.current)
 
 
@@ -163,21 +167,25 @@ class EmulatedIOModule(MemoryIO):
             return out
 
     def inject_fault(self, joint: int, fault: AmplifierFault) -> None:
+        """Make the amplifier of ``joint`` fault (it drops ready and current)."""
         with self._lock:
             self.amplifiers[joint].inject_fault(fault)
             self._update()
 
     def clear_fault(self, joint: int) -> None:
+        """Remove the fault cause of ``joint``'s amplifier (clears on the next enable-low)."""
         with self._lock:
             self.amplifiers[joint].clear_fault()
             self._update()
 
     def set_switch(self, joint: int, closed: bool) -> None:
+        """Plant side: the homing switch of ``joint`` is closed / open."""
         ch = self.channels.limit_switch[joint]
         if ch != NONE:
             self.set_inputs(digital={ch: closed if self.switch_active_high else not closed})
 
     def set_potentiometer(self, joint: int, volts: float) -> None:
+        """Plant side: the potentiometer voltage [V] of ``joint``."""
         ch = self.channels.potentiometer[joint]
         if ch != NONE:
             self.set_inputs(analog={ch: volts})
@@ -195,8 +203,10 @@ class ModbusIONode:
     port (``port=0`` picks a free one).  Use as a context manager."""
 
     def __init__(self, module: EmulatedIOModule, layout: ModbusLayout | None = None, *, host: str = "127.0.0.1",
-                 port: int = 0, framer: str = "socket") -> None:
+                 port: int = 0, framer: str = "socket", serial_port: str | None = None, baudrate: int = 115200) -> None:
         self.module = module
+        self.serial_port = serial_port  #: serve Modbus RTU on this serial device instead of TCP
+        self.baudrate = baudrate
         self.layout = layout if layout is not None else ModbusLayout()
         self.host = host
         self.port = port
@@ -280,14 +290,20 @@ class ModbusIONode:
 
     def _run(self) -> None:
         from pymodbus import FramerType
-        from pymodbus.server import ModbusTcpServer
+        from pymodbus.server import ModbusSerialServer, ModbusTcpServer
 
         async def main() -> None:
             self._stop = asyncio.Event()
-            server = ModbusTcpServer(self._device(), address=(self.host, self.port), framer=FramerType(self.framer))
-            await server.serve_forever(background=True)
-            sock = server.transport.sockets[0]  # type: ignore[union-attr]
-            self.port = sock.getsockname()[1]
+            server: Any
+            if self.serial_port is not None:
+                server = ModbusSerialServer(self._device(), framer=FramerType.RTU, port=self.serial_port,
+                                            baudrate=self.baudrate)
+                await server.serve_forever(background=True)
+            else:
+                server = ModbusTcpServer(self._device(), address=(self.host, self.port), framer=FramerType(self.framer))
+                await server.serve_forever(background=True)
+                sock = server.transport.sockets[0]
+                self.port = sock.getsockname()[1]
             self._started.set()
             await self._stop.wait()
             await server.shutdown()
@@ -429,6 +445,7 @@ class CanopenIONode:
 
     @property
     def operational(self) -> bool:
+        """True in NMT OPERATIONAL (PDOs are served)."""
         return self.node is not None and self.node.nmt.state == "OPERATIONAL"
 
     def _on_rpdo(self, can_id: int, data: bytearray, timestamp: float) -> None:
@@ -471,6 +488,7 @@ class CanopenIONode:
     # -- lifecycle ---------------------------------------------------------------
 
     def start(self) -> "CanopenIONode":
+        """Connect to the bus, boot (boot-up message) and enter PRE-OPERATIONAL."""
         import canopen
 
         self.network = canopen.Network()
@@ -500,6 +518,7 @@ class CanopenIONode:
             self.stop_heartbeat()
 
     def stop(self) -> None:
+        """Stop the heartbeat and leave the bus (idempotent)."""
         if self.network is not None:
             try:
                 self.stop_heartbeat()

@@ -99,14 +99,17 @@ class EmulatedLS7366R:
 
     @property
     def quadrature(self) -> QuadratureMode:
+        """Count mode from MDR0 B1-B0."""
         return QuadratureMode(self.mdr0 & 0x03)
 
     @property
     def cycle(self) -> CycleMode:
+        """Cycle mode from MDR0 B3-B2."""
         return CycleMode((self.mdr0 >> 2) & 0x03)
 
     @property
     def index_mode(self) -> IndexMode:
+        """Index mode from MDR0 B5-B4."""
         return IndexMode((self.mdr0 >> 4) & 0x03)
 
     @property

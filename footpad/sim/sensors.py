@@ -134,6 +134,7 @@ class VelocityEstimator:
 
     @property
     def value(self) -> NDArray[np.float64]:
+        """The current velocity estimate (5,) [m/s, rad/s] (copy)."""
         return self._v.copy()
 
 

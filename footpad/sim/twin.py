@@ -50,7 +50,7 @@ import math
 import os
 import sys
 import tempfile
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -60,6 +60,9 @@ from ..spec import JOINT_NAMES, N_JOINTS, PlatformSpec
 from ..urdf import TIP_LINK, urdf_string
 from .foot import Foot, FootParams
 from .sensors import ForceTorqueSensor
+
+RESET_TOLERANCE = 1e-3
+"""How far [m or rad] beyond a hard stop :meth:`Twin.reset` accepts a joint (a stop under load)."""
 
 SWITCH_TOLERANCE = 1e-6
 """A limit switch closes this close [m or rad] to its nominal position (numerical slack of the stop)."""
@@ -77,6 +80,10 @@ class Twin:
     ``ft_noise``: F/T force noise std [N] (torques get 1/20 of it in Nm) or a (6,) vector.
     ``ft_bias``: constant F/T bias (6,) [N, Nm].
     ``foot``: parameters of the operator's foot model.
+
+    Not thread-safe: drive one twin from one thread (its owner, e.g. the
+    virtual firmware's loop or :class:`~footpad.backends.sim.SimPlatform`,
+    which holds the platform lock around it).
     """
 
     def __init__(
@@ -108,6 +115,7 @@ class Twin:
         self.ft = ForceTorqueSensor.from_spec(self.spec, self.rng, noise=ft_noise, bias=ft_bias)
         self._pb = pybullet
         self._cid = -1
+        self._pre_step: list[Callable[["Twin"], None]] = []
         self._t = 0.0
         self._steps = 0
 
@@ -141,12 +149,14 @@ class Twin:
         self._switch_cache: tuple[list[float], NDArray[np.bool_]] | None = None
 
         pb = pybullet
-        if gui and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        headless = not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+        if gui and sys.platform.startswith("linux") and headless:
             # pybullet would print "cannot connect to X server" and exit the whole process
             raise StateError("gui=1 needs a display but DISPLAY is not set; run without gui (gui=0) or set DISPLAY")
         self._cid = pb.connect(pb.GUI if gui else pb.DIRECT)
         if self._cid < 0:
-            raise StateError("pybullet could not open a physics client" + (" (only one GUI per process)" if gui else ""))
+            hint = " (only one GUI per process)" if gui else ""
+            raise StateError("pybullet could not open a physics client" + hint)
         try:
             self._load(q0)
         except BaseException:
@@ -170,7 +180,9 @@ class Twin:
             info = pb.getJointInfo(self.body, j, physicsClientId=cid)
             names[info[1].decode()] = j
             links[info[12].decode()] = j
-            pb.changeDynamics(self.body, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0, physicsClientId=cid)
+            pb.changeDynamics(
+                self.body, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0, physicsClientId=cid
+            )
         self.joint_indices: list[int] = [names[n] for n in JOINT_NAMES]  #: pybullet joint index per q entry
         self.tip_link: int = links[TIP_LINK]  #: pybullet link index of the pedal tip Sigma_7
         pb.setGravity(*s.inertia.gravity, physicsClientId=cid)
@@ -184,12 +196,30 @@ class Twin:
     # ------------------------------------------------------------- properties
 
     @property
+    def pybullet(self) -> Any:
+        """The pybullet module (call it with ``physicsClientId=twin.client``)."""
+        return self._pb
+
+    def add_pre_step(self, hook: Callable[["Twin"], None]) -> None:
+        """Call ``hook(twin)`` before every physics step, after the foot's
+        force was applied: the place for extra external forces
+        (``twin.pybullet.applyExternalForce(twin.body, twin.tip_link, ...,
+        physicsClientId=twin.client)``), which pybullet clears after each step."""
+        self._pre_step.append(hook)
+
+    def remove_pre_step(self, hook: Callable[["Twin"], None]) -> None:
+        """Stop calling ``hook`` (no error if it was not added)."""
+        if hook in self._pre_step:
+            self._pre_step.remove(hook)
+
+    @property
     def client(self) -> int:
         """The pybullet physics client id of this twin (for debugging / GUI extras)."""
         return self._cid
 
     @property
     def closed(self) -> bool:
+        """True after :meth:`close` (the physics client is gone)."""
         return self._cid < 0
 
     @property
@@ -225,6 +255,11 @@ class Twin:
     def saturated(self) -> NDArray[np.bool_]:
         """Per joint: the last :meth:`apply_effort` was clipped at ``spec.max_effort()``."""
         return np.array(self._saturated_l, dtype=bool)
+
+    @property
+    def any_saturated(self) -> bool:
+        """True when the last :meth:`apply_effort` clipped some joint (cheap check)."""
+        return any(self._saturated_l)
 
     @property
     def max_effort(self) -> NDArray[np.float64]:
@@ -283,6 +318,7 @@ class Twin:
         get_states = pb.getJointStates
         applied = self._applied_l
         dq = self._dq_l
+        pre_step = self._pre_step
         states: Any = None
         for _ in range(n * self.substeps):
             forces = [a - b * v for a, b, v in zip(applied, friction, dq)]
@@ -299,6 +335,9 @@ class Twin:
                 self._foot_force = (0.0, 0.0, 0.0)
                 self._wrench_active = False
                 self._wrench_version += 1
+            if pre_step:
+                for hook in pre_step:
+                    hook(self)
             sim(physicsClientId=cid)
             foot.advance(self._t, h)
             self._t += h
@@ -377,13 +416,21 @@ class Twin:
     def reset(self, q0: ArrayLike | None = None, dq0: ArrayLike | None = None) -> None:
         """Put the joints at ``q0`` (default the range middles) with velocity
         ``dq0`` (default 0); zero the effort and lift the foot.  Simulated
-        time keeps running (it never goes back)."""
+        time keeps running (it never goes back).  ``q0`` must lie within the
+        hard stops (:data:`RESET_TOLERANCE`), else :class:`CommandError`."""
         self._check_open()
         q = np.asarray(self.spec.center if q0 is None else q0, dtype=float)
         dq = np.zeros(N_JOINTS) if dq0 is None else np.asarray(dq0, dtype=float)
         for name, v in (("q0", q), ("dq0", dq)):
             if v.shape != (N_JOINTS,) or not np.all(np.isfinite(v)):
                 raise CommandError(f"{name}: expected 5 finite numbers in order d1, d2, theta, phi, psi, got {v!r}")
+        lo, hi = np.asarray(self.spec.lower), np.asarray(self.spec.upper)
+        outside = (q < lo - RESET_TOLERANCE) | (q > hi + RESET_TOLERANCE)
+        if outside.any():
+            bad = ", ".join(
+                f"{JOINT_NAMES[i]}={q[i]:.4g} not in [{lo[i]:.4g}, {hi[i]:.4g}]" for i in np.flatnonzero(outside)
+            )
+            raise CommandError(f"q0 beyond the hard stops: {bad}")
         for k, j in enumerate(self.joint_indices):
             self._pb.resetJointState(self.body, j, float(q[k]), float(dq[k]), physicsClientId=self._cid)
         self._ql = q.tolist()

@@ -59,14 +59,19 @@ GravityModel = Callable[[NDArray[np.float64]], NDArray[np.float64]]
 def orthonormalize(basis: NDArray[np.float64]) -> NDArray[np.float64]:
     """Gram-Schmidt on the columns of a square ``basis`` (in place and returned):
     column 0 is normalised, each next column is made orthogonal to the previous
-    ones and normalised (the reference's ``orthonormalize``)."""
+    ones and normalised (the reference's ``orthonormalize``).  Differences
+    from the reference, for robustness only: each projection pass runs twice,
+    and a column that becomes (nearly) parallel to the previous ones (norm
+    below 1e-6 after projection) is replaced by the unit axis least aligned
+    with them — the reference would divide by ~0 there."""
     n = basis.shape[0]
     basis[:, 0] /= np.linalg.norm(basis[:, 0])
     for i in range(1, n):
-        for j in range(i):
-            basis[:, i] -= basis[:, j].dot(basis[:, i]) * basis[:, j]
+        for _ in range(2):  # twice: classical Gram-Schmidt loses orthogonality on near-parallel columns
+            for j in range(i):
+                basis[:, i] -= basis[:, j].dot(basis[:, i]) * basis[:, j]
         norm = np.linalg.norm(basis[:, i])
-        if norm < 1e-9:
+        if norm < 1e-6:
             # degenerate: the new direction is (anti)parallel to an old column;
             # replace it by the unit vector least aligned with the columns so far
             cand = np.eye(n)[np.argmin(np.abs(basis[:, :i]).sum(axis=1))]

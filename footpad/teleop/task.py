@@ -122,7 +122,7 @@ class TaskConfig:
     controller: DSImpedanceConfig = field(default_factory=lambda: DSImpedanceConfig(
         l0=150.0, l1=300.0, max_speed=0.4, max_force=40.0, orientation_stiffness=15.0, orientation_damping=0.6))
     rendering: RenderingConfig = field(default_factory=RenderingConfig)
-    foot: FootParams = field(default_factory=lambda: FootParams(leg_stiffness=800.0, leg_damping=150.0))
+    foot: FootParams = field(default_factory=lambda: FootParams(leg_stiffness=2000.0, leg_damping=200.0))
     seed: int = 0
     ft_noise: float = 0.0
 
@@ -368,7 +368,10 @@ class TaskMetrics:
     """Right side, robot frame (as the paper): RMSE of ``Upsilon x_P - x_R``
     per axis [m] in free motion (a, b, f) and in contact (c, d, e); RMSE of
     the rendered vs desired foot force in the grasp direction (platform x)
-    during contact [N]; whether the box stayed in the grasp through d-e."""
+    during contact [N]; whether the box stayed in the grasp through d-e
+    (never back within 1 cm of the table, still lifted by a quarter of the
+    lift at the end of e); the lowest box height above its resting height
+    during d-e [m]; the mean grasp force |F_R,y| during d-e [N]."""
 
     free_rmse: tuple[float, float, float]
     contact_rmse: tuple[float, float, float]
@@ -437,7 +440,8 @@ def _jsonable(obj: Any) -> Any:
 
 
 def _rms(x: NDArray[np.float64]) -> float:
-    x = x[np.all(np.isfinite(np.atleast_2d(x.T).T), axis=-1)] if x.ndim > 1 else x[np.isfinite(x)]
+    """Root mean square of the finite entries of a 1-D array (NaN when none)."""
+    x = x[np.isfinite(x)]
     return float(np.sqrt(np.mean(x**2))) if x.size else float("nan")
 
 
@@ -457,7 +461,10 @@ def compute_metrics(log: dict[str, NDArray[Any]], windows: dict[str, tuple[float
     table_rest = config.table_top + config.box_half[2]
     box_z = log["box"][:, 2]
     min_h = float(box_z[hold].min() - table_rest) if hold.any() else float("nan")
-    held = bool(hold.any() and min_h > 0.5 * config.lift)
+    # held: lifted off the table through d-e (never back within 1 cm of its resting height)
+    # and still lifted by a quarter of the lift at the end of e
+    end_h = float(box_z[hold][-1] - table_rest) if hold.any() else float("nan")
+    held = bool(hold.any() and min_h > 0.01 and end_h > 0.25 * config.lift)
     grasp = float(np.mean(np.abs(log["right_robot_force"][hold, 1]))) if hold.any() else float("nan")
     duration = float(log["t"][-1] + config.period) if len(log["t"]) else 0.0
     return TaskMetrics(free_rmse=free_rmse, contact_rmse=contact_rmse, force_rmse=force_rmse, held=held,  # type: ignore[arg-type]

@@ -1,0 +1,167 @@
+"""rosserial link benchmark: decoder throughput and the end-to-end telemetry path.
+
+Measured:
+
+* decoder: :class:`footpad.drivers.rosserial.FrameDecoder` on a stream of
+  80-byte FootOutputMsg frames fed in 64-byte chunks (a USB full-speed
+  packet) and in 4096-byte chunks; frames/s and the multiple of the
+  230400-baud line rate (23040 bytes/s at 8N1 = 288 frames/s of 80 bytes).
+  Goal >= 100x line rate.  Also frame + payload decode (``unpack``).
+* end to end: the virtual firmware in a separate process (``footpad sim
+  firmware --plant simple --port pty``, output paced as a 230400-baud UART)
+  and :class:`~footpad.backends.stm32.Stm32Platform` in this one:
+  telemetry frames/s received as a fraction of the line limit (goal >= 95 %);
+  latency from the firmware handing a frame to the UART (its
+  ``time.monotonic()`` stamp) to (a) the reader thread having decoded it and
+  (b) a 1 kHz user loop's ``read()`` returning it (median, p99; goal p99 < 2
+  ms); CPU of the reader thread (``time.thread_time`` in that thread / wall
+  time; goal < 10 % of one core), with one cycle hook installed (what the
+  safety supervisor adds).
+
+Usage: ``python benchmarks/bench_rosserial.py [--quick] [--seconds S]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import queue
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+
+from footpad.drivers import gen1
+from footpad.drivers.rosserial import FrameDecoder, encode_frame
+
+BAUD = 230400
+FRAME = 80
+LINE_FPS = BAUD / 10 / FRAME  # 288 frames/s
+
+
+def bench_decoder(n_frames: int, chunk: int, repeats: int) -> dict:
+    msgs = [gen1.encode_output(gen1.FootOutput(float(i), 1, *([0.001 * i] * 15), 2)) for i in range(256)]
+    stream = b"".join(encode_frame(125, msgs[i % 256]) for i in range(n_frames))
+    chunks = [stream[i:i + chunk] for i in range(0, len(stream), chunk)]
+    rates = []
+    for _ in range(repeats):
+        d = FrameDecoder()
+        t0 = time.perf_counter()
+        n = 0
+        for c in chunks:
+            n += len(d.feed(c))
+        dt = time.perf_counter() - t0
+        assert n == n_frames
+        rates.append(n / dt)
+    rates_unpack = []
+    for _ in range(repeats):
+        d = FrameDecoder()
+        t0 = time.perf_counter()
+        for c in chunks:
+            for f in d.feed(c):
+                gen1.FOOT_OUTPUT.unpack(f.data)
+        rates_unpack.append(n_frames / (time.perf_counter() - t0))
+    return {"chunk": chunk, "fps": float(np.median(rates)), "fps_unpack": float(np.median(rates_unpack))}
+
+
+def _lines(proc: subprocess.Popen) -> "queue.Queue[str]":
+    q: "queue.Queue[str]" = queue.Queue()
+
+    def pump() -> None:
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            q.put(line)
+
+    threading.Thread(target=pump, daemon=True).start()
+    return q
+
+
+def bench_end_to_end(seconds: float) -> dict:
+    import footpad
+
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    cmd = [sys.executable, "-m", "footpad", "sim", "firmware", "--plant", "simple", "--boot-state", "normal",
+           "--stamp", "monotonic", "--port", "pty", "--baud", str(BAUD)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        url = _lines(proc).get(timeout=60).strip()
+        p = footpad.open(url, supervise=False, timeout=0.5)
+        try:
+            arrivals: list[tuple[float, float]] = []
+
+            def hook(platform, state) -> None:  # one cheap hook, like a watchdog
+                arrivals.append((platform.last_arrival, platform.last_stamp))
+
+            p.add_cycle_hook(hook)
+            time.sleep(0.5)  # settle
+            arrivals.clear()
+            n0 = p.session.stats.frames
+            cpu0 = p.session.stats.cpu_seconds
+            t0 = time.monotonic()
+            read_lat = []
+            last_seq = p.read().seq
+            while time.monotonic() - t0 < seconds:
+                s = p.read()
+                if s.seq != last_seq:
+                    last_seq = s.seq
+                    read_lat.append(time.monotonic() - p.last_stamp)
+                p.step()  # 1 kHz user loop
+            wall = time.monotonic() - t0
+            frames = p.session.stats.frames - n0
+            cpu = p.session.stats.cpu_seconds - cpu0
+            dec_lat = np.array([a - s for a, s in arrivals[5:]])
+            stats = p.telemetry_stats()
+        finally:
+            p.close()
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+    return {"fps": frames / wall, "cpu": cpu / wall, "dec_lat": dec_lat, "read_lat": np.array(read_lat),
+            "rejected": stats["decoder_rejected"], "seconds": wall}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="short run (~10 s)")
+    ap.add_argument("--seconds", type=float, default=None, help="end-to-end duration [s]")
+    args = ap.parse_args()
+    n = 5000 if args.quick else 20000
+    repeats = 3 if args.quick else 5
+    seconds = args.seconds or (4.0 if args.quick else 15.0)
+
+    print(f"rosserial benchmark ({'quick' if args.quick else 'full'}); line limit at {BAUD} baud 8N1: "
+          f"{LINE_FPS:.0f} frames/s of {FRAME} bytes")
+    print()
+    print(f"{'decoder':34s} {'frames/s':>12s} {'x line rate':>12s} {'goal':>8s}")
+    for chunk in (64, 4096):
+        r = bench_decoder(n, chunk, repeats)
+        print(f"{'framing, ' + str(chunk) + '-byte chunks':34s} {r['fps']:12.0f} {r['fps'] / LINE_FPS:11.0f}x {'>=100x':>8s}")
+        print(f"{'framing + unpack, ' + str(chunk) + '-byte chunks':34s} {r['fps_unpack']:12.0f} "
+              f"{r['fps_unpack'] / LINE_FPS:11.0f}x {'>=100x':>8s}")
+    print()
+    e = bench_end_to_end(seconds)
+    ms = 1e3
+    print(f"end to end over a pty at {BAUD} baud, {e['seconds']:.1f} s (firmware in another process)")
+    print(f"{'metric':44s} {'value':>10s} {'goal':>12s}")
+    print(f"{'telemetry rate [frames/s]':44s} {e['fps']:10.1f} {'':>12s}")
+    print(f"{'  fraction of the line limit':44s} {100 * e['fps'] / LINE_FPS:9.1f}% {'>= 95 %':>12s}")
+    for name, lat in (("UART hand-off -> decoded by reader", e["dec_lat"]),
+                      ("UART hand-off -> read() in a 1 kHz loop", e["read_lat"])):
+        if len(lat):
+            print(f"{name + ' median [ms]':44s} {np.median(lat) * ms:10.3f} {'':>12s}")
+            print(f"{name + ' p99 [ms]':44s} {np.percentile(lat, 99) * ms:10.3f} {'< 2 ms':>12s}")
+    print(f"{'reader thread CPU [% of one core]':44s} {100 * e['cpu']:9.1f}% {'< 10 %':>12s}")
+    print(f"{'decoder rejects during the run':44s} {e['rejected']:10d}")
+    print()
+    print("latency is measured from the moment the firmware writes the frame (start of its UART time);"
+          " add 3.47 ms of wire time for a real 230400-baud UART.")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,149 @@
+"""One full bipedal teleoperation cycle, and the demo's real-time factor (issue 6).
+
+    python benchmarks/bench_teleop.py [--quick]
+
+Rows (each cycle timed on its own; median and p99 wall time in microseconds):
+
+* ``controller + rendering only``: both sides' DS-impedance update and eq. 13
+  effort computation on fixed states, no physics (the Python cost of the
+  control law itself).
+* ``bipedal cycle, point-mass arms``: two supervised twins (``sim://left``,
+  ``sim://right``, 1 ms period), two numpy point-mass arms, both controllers,
+  rendering through the safety supervisor, one 1 ms period.
+* ``bipedal cycle, pybullet iiwas``: the same with the two torque-controlled
+  iiwas and the box in one pybullet world (1 ms physics) — the demo's cycle
+  at a 1 ms period.
+* ``demo real-time factor``: the paper's task (``footpad demo``), simulated
+  time / wall time, at its 2 ms control period; ``--quick`` runs it with
+  every phase scaled by 0.6.
+
+Goal (issue 6): a full bipedal cycle under 1 ms median, so a 1 kHz loop is
+possible in Python; ratio = goal / median (>= 1 meets it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import platform
+import sys
+import time
+from typing import Callable
+
+import numpy as np
+
+GOAL_US = 1000.0
+
+
+def _time(cycle: Callable[[], None], n: int, warmup: int = 100) -> np.ndarray:
+    for _ in range(warmup):
+        cycle()
+    out = np.empty(n)
+    clock = time.perf_counter
+    gc_was = gc.isenabled()
+    gc.disable()
+    try:
+        for i in range(n):
+            t0 = clock()
+            cycle()
+            out[i] = clock() - t0
+    finally:
+        if gc_was:
+            gc.enable()
+    return out * 1e6
+
+
+def _session(arms: str):  # type: ignore[no-untyped-def]
+    import footpad
+    from footpad.sim.foot import FootParams
+    from footpad.teleop import BipedalSession, DSImpedanceConfig, PointMassArm, TeleopSide, paper_preset
+    from footpad.teleop.task import SoleHold, TaskConfig, TaskWorld
+
+    closers: list[Callable[[], None]] = []
+    sides = []
+    world = None
+    if arms == "pybullet":
+        cfg = TaskConfig(period=0.001)
+        world = TaskWorld(cfg)
+        closers.append(world.close)
+    for side in ("left", "right"):
+        p = footpad.open(f"sim://{side}?homed=1", foot=FootParams(leg_stiffness=2000.0, leg_damping=200.0))
+        closers.append(p.close)
+        p.enable()
+        tip = p.read().tip
+        p.foot.track(tip.copy())
+        if world is not None:
+            arm = world.arms[side]
+            origin = TaskWorld.READY[side]
+            orient = world.orientation[side]
+        else:
+            origin = np.array([0.5, -0.3 if side == "right" else 0.3, 0.3])
+            arm = PointMassArm(name=side, period=0.001, substeps=1, position=origin.copy())
+            orient = None
+        tf = paper_preset(side, platform_origin=tip, robot_origin=origin)  # type: ignore[arg-type]
+        sides.append(TeleopSide(p, arm, tf, controller=DSImpedanceConfig(l0=150.0, l1=300.0, max_speed=0.4),
+                                orientation=orient, pre_platform_step=SoleHold(p)))
+    session = BipedalSession(sides, period=0.001)
+
+    def close() -> None:
+        for c in reversed(closers):
+            c()
+
+    return session, close
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="1 000 cycles per row and a shortened demo")
+    args = parser.parse_args(argv)
+    n = 1_000 if args.quick else 10_000
+
+    rows: list[tuple[str, str, str, str, str]] = []
+
+    def row(label: str, us: np.ndarray) -> None:
+        med, p99 = float(np.median(us)), float(np.percentile(us, 99))
+        rows.append((label, f"{med:9.1f}", f"{p99:9.1f}", f"{GOAL_US:6.0f}", f"{GOAL_US / med:6.2f}"))
+
+    # -- the control law alone ----------------------------------------------------
+    session, close = _session("point-mass")
+    for s in session.sides:
+        s.sense()
+    targets = session.targets()
+    states = [(s._state, s._arm_state) for s in session.sides]
+
+    def law() -> None:
+        for s, (st, a), tg in zip(session.sides, states, targets):
+            s.controller.update(a.position, a.velocity, tg, dt=0.001)
+            s.renderer.compute(st, a.wrench[:3] * 0.0 + 1.0)
+
+    row("controller + rendering only (2 sides)", _time(law, n))
+    row("bipedal cycle, point-mass arms", _time(session.cycle, n))
+    close()
+
+    session, close = _session("pybullet")
+    row("bipedal cycle, pybullet iiwas + box", _time(session.cycle, n))
+    close()
+
+    # -- the demo ------------------------------------------------------------------
+    from footpad.teleop.task import TaskConfig, run_task
+
+    scale = 0.6 if args.quick else 1.0
+    res = run_task(TaskConfig(duration_scale=scale))
+    m = res.metrics
+    sim_t = float(res.log["t"][-1])
+
+    print(f"# bench_teleop  python {platform.python_version()}  {platform.machine()}  "
+          f"{'quick' if args.quick else 'full'} ({n} cycles per row)")
+    head = ("row", "median us", "p99 us", "goal", "goal/med")
+    widths = (40, 10, 10, 7, 9)
+    print("  ".join(h.ljust(w) for h, w in zip(head, widths)))
+    for r in rows:
+        print("  ".join(c.ljust(w) for c, w in zip(r, widths)))
+    print(f"demo ({sim_t:.1f} s simulated, 2 ms control period): wall {m.wall_time:.1f} s, "
+          f"real-time factor {m.real_time_factor:.2f}")
+    print(m.table())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
