@@ -562,6 +562,15 @@ def center(
     for i in act:
         if not lo[i] <= tgt[i] <= hi[i]:
             raise StateError(f"centering target {JOINT_NAMES[i]}={tgt[i]:g} lies outside [{lo[i]:g}, {hi[i]:g}]")
+    from .safety import SupervisedPlatform
+
+    if isinstance(platform, SupervisedPlatform) and platform.config.walls:
+        margin = platform.config.wall_margin
+        for i in act:
+            if not lo[i] + margin[i] <= tgt[i] <= hi[i] - margin[i]:
+                raise StateError(
+                    f"centering target {JOINT_NAMES[i]}={tgt[i]:g} lies inside the safety wall "
+                    f"({margin[i]:g} from the hard stops [{lo[i]:g}, {hi[i]:g}]); the wall would push it away")
     if not 0 < speed_scale <= 1:
         raise StateError(f"speed_scale must be within (0, 1], got {speed_scale}")
     kpv = _per_axis(kp, _KP, "kp")

@@ -41,6 +41,22 @@ CycleHook = Callable[["Platform", PlatformState], None]
 _EFFORT_MODES = (Mode.ENABLED, Mode.HOMING, Mode.CENTERING)
 
 
+class _EmergencyZero:
+    """The finalizer's action: a backend-supplied callable; never raises."""
+
+    __slots__ = ("action",)
+
+    def __init__(self) -> None:
+        self.action: Callable[[], None] | None = None
+
+    def __call__(self) -> None:
+        if self.action is not None:
+            try:
+                self.action()
+            except Exception:  # pragma: no cover - best effort at collection time
+                pass
+
+
 def validate_vector(value: ArrayLike, n: int, what: str) -> NDArray[np.float64]:
     """``value`` as a finite float vector of length ``n`` or a CommandError."""
     try:
@@ -80,8 +96,11 @@ class Platform(abc.ABC):
         self._hooks: list[CycleHook] = []
         self._dynamics: Dynamics | None = None
         self._next_tick: float | None = None
-        # Zero effort even if the user forgets close(): runs at garbage collection / exit.
-        self._finalizer = weakref.finalize(self, Platform._finalize_zero, weakref.ref(self))
+        # Zero effort even if the user forgets close(): at garbage collection and at
+        # interpreter exit the finalizer runs the backend's emergency action, a
+        # callable that holds the link but not the platform (see _set_emergency_zero).
+        self._emergency = _EmergencyZero()
+        self._finalizer = weakref.finalize(self, self._emergency)
 
     # ------------------------------------------------------------------ hooks
 
@@ -186,14 +205,11 @@ class Platform(abc.ABC):
     def __exit__(self, *exc: Any) -> None:
         self.close()
 
-    @staticmethod
-    def _finalize_zero(ref: "weakref.ref[Platform]") -> None:  # pragma: no cover - interpreter exit
-        obj = ref()
-        if obj is not None:
-            try:
-                obj.close()
-            except Exception:
-                pass
+    def _set_emergency_zero(self, action: Callable[[], None]) -> None:
+        """Register what zeroes the device if this platform is garbage
+        collected (or the interpreter exits) without ``close()``.  ``action``
+        must not reference the platform itself (or it would never be collected)."""
+        self._emergency.action = action
 
     def _check_open(self) -> None:
         if self.closed:

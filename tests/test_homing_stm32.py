@@ -48,10 +48,19 @@ def test_firmware_homing_and_host_centering_over_the_link(firmware_platform):
     assert 0 in states and states[-1] == 2
     s = p.read()
     assert s.device_state == "normal" and s.homed[:3].all() and s.mode is Mode.IDLE
-    # what the host reads matches the plant (firmware filters and counts: mm / sub-degree)
-    assert np.all(np.abs(s.q[:2] - twin.q[:2]) < 0.002)
-    assert abs(s.q[2] - twin.q[2]) < 1.0 * DEG
-    c = p.center()
+    c = p.center(enable=True)  # stays enabled: hold still, then compare with the plant
+    for _ in range(40):
+        s = p.read()
+        g = p.dynamics.gravity(s.q)
+        g[3:] = 0.0
+        p.command_effort(g + np.array([-300.0, -300.0, -1.0, 0, 0]) * (s.q - np.array(p.spec.center)) * [1, 1, 1, 0, 0])
+        p.step()
+    s = p.read()
+    p.disable()
+    # the firmware referenced its encoders right: host reading = plant truth
+    # (counts and the firmware's 20 ms position filter: sub-mm / sub-degree at rest)
+    assert np.all(np.abs(s.q[:2] - twin.q[:2]) < 0.001)
+    assert abs(s.q[2] - twin.q[2]) < 0.5 * DEG
     tgt = np.array(p.spec.center)
     assert np.all(np.abs(twin.q[:2] - tgt[:2]) < 0.003 + 0.001)  # tolerance + firmware filter lag
     assert abs(twin.q[2] - tgt[2]) < 3 * DEG

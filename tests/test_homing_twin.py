@@ -118,3 +118,15 @@ def test_progress_events_cover_the_procedure():
     assert {"seek", "approach"} <= {ph for e in homing for ph in e.axes.values()}
     assert centering[-1].phase == "done"
     assert all(0.0 <= e.fraction <= 1.0 for e in events)
+
+
+def test_centering_target_inside_the_safety_wall_is_refused():
+    from footpad.errors import StateError
+
+    with footpad.open("sim://right?homed=1") as p:
+        hi = SPEC.joints.upper[1]
+        with pytest.raises(StateError, match="safety wall"):
+            p.center((0.0, hi - 0.005, 0.0, 0.0, 0.0))
+        with pytest.raises(StateError, match="outside"):
+            p.center((0.0, hi + 0.1, 0.0, 0.0, 0.0))
+        assert np.all(p.twin.effort == 0.0) and p.mode is Mode.IDLE

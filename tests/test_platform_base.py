@@ -188,3 +188,19 @@ def test_command_force_gravity_holds_the_five_dof_pedal():
             p.command_force([0.0, 0.0, 0.0], gravity=True, q=p.twin.q)
             p.step()
         assert np.abs(p.twin.q - q0).max() < 1e-4
+
+
+def test_garbage_collected_platform_zeroes_the_twin():
+    """A platform dropped without close() still leaves zero effort (finalizer)."""
+    import gc
+
+    import footpad as fp
+
+    p = fp.open("sim://right?homed=1", supervise=False)
+    twin = p.twin
+    p.enable()
+    p.command_effort([3.0, 0.0, 0.0, 0.0, 0.0])
+    assert twin.effort[0] == 3.0
+    del p
+    gc.collect()
+    assert np.all(twin.effort == 0.0)

@@ -165,6 +165,11 @@ def test_renegotiation_after_silence_and_reannounce(device: Device) -> None:
         f = device.expect(ID_PUBLISHER, timeout=2.0)
         assert f.data == b""
         assert not s.configured
+        # during re-negotiation only safety messages go out, on the last announced id
+        with pytest.raises(LinkError, match="not negotiated"):
+            s.publish(IN, bytes(22))
+        s.publish(IN, bytes(22), force=True)
+        assert device.expect(100).data == bytes(22)
         # after the reset it announces different ids
         device.announce(pub_id=126, sub_id=101)
         s.wait_configured(2.0)

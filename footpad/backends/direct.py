@@ -360,6 +360,7 @@ class DirectPlatform(Platform):
         self.counters = dict(counters)
         self.io = io
         self.amps = EsconGroup(io, amplifiers)
+        self._set_emergency_zero(self.amps.disable)  # enable lines low if collected without close()
         self.netft = netft
         self.emulation = emulation
         lockstep = bool(emulation is not None and config.lockstep)

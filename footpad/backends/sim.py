@@ -36,6 +36,8 @@ as the twin applies it after saturation.  The true physics is
 
 from __future__ import annotations
 
+import functools
+
 import time
 from typing import Any
 
@@ -96,6 +98,7 @@ class SimPlatform(Platform):
             self._mode = Mode.CLOSED  # nothing to zero: no plant was created
             self._finalizer.detach()
             raise
+        self._set_emergency_zero(functools.partial(self.twin.apply_effort, np.zeros(N_JOINTS)))
         counts = (0,) * N_JOINTS
         if power_up_counts is not None:
             counts = tuple(int(c) for c in np.asarray(power_up_counts).reshape(N_JOINTS))

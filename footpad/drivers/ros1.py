@@ -50,6 +50,7 @@ class Field:
 
     @property
     def line(self) -> str:
+        """The field's ``type name`` line of the md5 text."""
         suffix = "" if self.length is None else f"[{self.length or ''}]"
         return f"{self.type}{suffix} {self.name}"
 
@@ -108,6 +109,7 @@ class MessageDef:
 
     @property
     def names(self) -> tuple[str, ...]:
+        """Field names in wire order."""
         return tuple(f.name for f in self.fields)
 
     @property

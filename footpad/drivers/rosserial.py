@@ -215,6 +215,7 @@ class TopicInfo:
     buffer_size: int = 512
 
     def encode(self) -> bytes:
+        """The TopicInfo payload (what a device sends on topic 0 or 1)."""
         return TOPIC_INFO.encode(self.__dict__)
 
     @classmethod
@@ -265,13 +266,17 @@ class Port(Protocol):
     """What the session needs of a port (a ``serial.Serial`` fits)."""
 
     @property
-    def in_waiting(self) -> int: ...  # pragma: no cover
+    def in_waiting(self) -> int:  # pragma: no cover
+        """Bytes readable without blocking."""
 
-    def read(self, size: int = 1) -> bytes: ...  # pragma: no cover
+    def read(self, size: int = 1) -> bytes:  # pragma: no cover
+        """Up to ``size`` bytes, blocking at most the port's timeout."""
 
-    def write(self, data: bytes) -> int | None: ...  # pragma: no cover
+    def write(self, data: bytes) -> int | None:  # pragma: no cover
+        """Send ``data`` (raises on a dead port)."""
 
-    def close(self) -> None: ...  # pragma: no cover
+    def close(self) -> None:  # pragma: no cover
+        """Release the port."""
 
 
 @dataclass
@@ -413,6 +418,7 @@ class RosserialSession:
 
     @property
     def link_up(self) -> bool:
+        """The port is open (negotiated or not)."""
         return self._port is not None
 
     @property
@@ -478,6 +484,7 @@ class RosserialSession:
 
     @property
     def closed(self) -> bool:
+        """:meth:`close` was called."""
         return self._stop.is_set()
 
     # ------------------------------------------------------------- writing

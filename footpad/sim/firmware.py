@@ -80,16 +80,21 @@ class Plant(Protocol):
     dt: float
 
     @property
-    def q(self) -> NDArray[np.float64]: ...  # pragma: no cover
+    def q(self) -> NDArray[np.float64]:  # pragma: no cover
+        """True joint positions (5,) [m, rad]."""
 
     @property
-    def dq(self) -> NDArray[np.float64]: ...  # pragma: no cover
+    def dq(self) -> NDArray[np.float64]:  # pragma: no cover
+        """True joint velocities (5,) [m/s, rad/s]."""
 
-    def apply_effort(self, tau: ArrayLike) -> Any: ...  # pragma: no cover
+    def apply_effort(self, tau: ArrayLike) -> Any:  # pragma: no cover
+        """Hold joint efforts (5,) [N, Nm] until the next call."""
 
-    def step(self, n: int = 1) -> None: ...  # pragma: no cover
+    def step(self, n: int = 1) -> None:  # pragma: no cover
+        """Advance ``n`` periods of ``dt``."""
 
-    def limit_switches(self) -> NDArray[np.bool_]: ...  # pragma: no cover
+    def limit_switches(self) -> NDArray[np.bool_]:  # pragma: no cover
+        """Switch closed, per joint (5,)."""
 
 
 @dataclass(frozen=True)
@@ -288,6 +293,7 @@ class VirtualFirmware:
 
     @property
     def state_name(self) -> str:
+        """``"homing"``, ``"centering"`` or ``"normal"``."""
         return gen1.STATE_NAMES.get(self.state, str(self.state))
 
     @property
@@ -564,17 +570,21 @@ class SimplePlant:
 
     @property
     def q(self) -> NDArray[np.float64]:
+        """Joint positions (5,) [m, rad] (copy)."""
         return self._q.copy()
 
     @property
     def dq(self) -> NDArray[np.float64]:
+        """Joint velocities (5,) [m/s, rad/s] (copy)."""
         return self._dq.copy()
 
     def apply_effort(self, tau: ArrayLike) -> NDArray[np.float64]:
+        """Hold efforts (5,) [N, Nm], clipped at ``spec.max_effort()``; returns them."""
         self.effort = np.clip(np.asarray(tau, dtype=float), -self._max, self._max)
         return self.effort.copy()
 
     def step(self, n: int = 1) -> None:
+        """Advance ``n`` steps of ``dt`` (semi-implicit Euler, stops clamp q and zero dq)."""
         for _ in range(n):
             acc = (self.effort + self.external - self.friction * self._dq) / self.mass
             self._dq = self._dq + acc * self.dt
@@ -585,5 +595,6 @@ class SimplePlant:
             self.t += self.dt
 
     def limit_switches(self) -> NDArray[np.bool_]:
+        """Closed from the switch position to the stop in the seek direction (like the twin)."""
         has, d, p = self._sw
         return has & (d * (self._q - p) >= -1e-6)

@@ -146,6 +146,7 @@ class FirmwareServer:
 
     @property
     def plugged(self) -> bool:
+        """The cable is in (see :meth:`unplug`)."""
         return self._plugged
 
     # ------------------------------------------------------------------ URLs
@@ -165,6 +166,7 @@ class FirmwareServer:
     # -------------------------------------------------------------- running
 
     def start(self) -> "FirmwareServer":
+        """Start the firmware thread (idempotent); returns ``self``."""
         if self._thread is None:
             self._thread = threading.Thread(target=self._run, name="virtual-firmware", daemon=True)
             self._thread.start()

@@ -65,6 +65,8 @@ def orthonormalize(basis: NDArray[np.float64]) -> NDArray[np.float64]:
     below 1e-6 after projection) is replaced by the unit axis least aligned
     with them — the reference would divide by ~0 there."""
     n = basis.shape[0]
+    if n == 3 and _orthonormalize3(basis):
+        return basis
     basis[:, 0] /= np.linalg.norm(basis[:, 0])
     for i in range(1, n):
         for _ in range(2):  # twice: classical Gram-Schmidt loses orthogonality on near-parallel columns
@@ -81,6 +83,33 @@ def orthonormalize(basis: NDArray[np.float64]) -> NDArray[np.float64]:
             norm = np.linalg.norm(cand)
         basis[:, i] /= norm
     return basis
+
+
+def _orthonormalize3(basis: NDArray[np.float64]) -> bool:
+    """Gram-Schmidt of a 3x3 basis in plain floats (fast path; same result as
+    the general loop).  Returns False (nothing changed) for a degenerate case."""
+    (ax, bx, cx), (ay, by, cy), (az, bz, cz) = basis.tolist()
+    n = math.sqrt(ax * ax + ay * ay + az * az)
+    ax, ay, az = ax / n, ay / n, az / n
+    for _ in range(2):
+        d = ax * bx + ay * by + az * bz
+        bx, by, bz = bx - d * ax, by - d * ay, bz - d * az
+    nb = math.sqrt(bx * bx + by * by + bz * bz)
+    if nb < 1e-6:
+        return False
+    bx, by, bz = bx / nb, by / nb, bz / nb
+    for _ in range(2):
+        d = ax * cx + ay * cy + az * cz
+        cx, cy, cz = cx - d * ax, cy - d * ay, cz - d * az
+        d = bx * cx + by * cy + bz * cz
+        cx, cy, cz = cx - d * bx, cy - d * by, cz - d * bz
+    nc = math.sqrt(cx * cx + cy * cy + cz * cz)
+    if nc < 1e-6:
+        return False
+    basis[:, 0] = (ax, ay, az)
+    basis[:, 1] = (bx, by, bz)
+    basis[:, 2] = (cx / nc, cy / nc, cz / nc)
+    return True
 
 
 class ModulatedDamping:

@@ -96,12 +96,19 @@ class TeleopSide:
         return self._state.tip  # type: ignore[union-attr]
 
     def act(self, target: NDArray[np.float64], t: float, dt: float) -> SideSample:
-        """Control the arm toward ``target`` [m] and render its force on the foot."""
+        """Control the arm toward ``target`` [m] and render its force on the foot.
+
+        A force-controlled arm gets the DS-impedance force ``F_u``; a
+        velocity-only arm (``arm.control == "velocity"``) gets the DS
+        velocity ``xd_dot`` as its target."""
         st, a = self._state, self._arm_state
         assert st is not None and a is not None, "call sense() first"
         out = self.controller.update(a.position, a.velocity, target, dt=dt, R=a.orientation,
                                      w=a.angular_velocity, R_desired=self.orientation)
-        self.arm.command_force(out.force, out.torque if self.orientation is not None else None)
+        if getattr(self.arm, "control", "force") == "velocity":
+            self.arm.command_velocity(out.xd_dot)  # velocity-only robots track the DS velocity themselves
+        else:
+            self.arm.command_force(out.force, out.torque if self.orientation is not None else None)
         F_R = a.wrench[:3]
         if not np.all(np.isfinite(F_R)):
             F_R = np.zeros(3)

@@ -241,35 +241,61 @@ class SoleHold:
     about the pitch axis), before every physics step of the twin."""
 
     def __init__(self, platform: Any, stiffness: float = 60.0, damping: float = 1.5) -> None:
+        import pybullet
+
         from .. import kinematics
 
+        self._pb = pybullet
         self._kin = kinematics
         self.twin = platform.twin
         self.spec = platform.spec
         self.q0 = self.twin.q[3:5].copy()
         self.k = stiffness
         self.d = damping
+        self._q_axes: NDArray[np.float64] | None = None
+        self._inv: NDArray[np.float64] | None = None
+
+    def _map(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(J_w[:, theta..psi]^T)^-1, recomputed when a rotation moved > 0.01 rad."""
+        if self._q_axes is None or np.max(np.abs(q[2:5] - self._q_axes)) > 0.01:
+            Jw = self._kin.jacobian(q, self.spec, full=True)[3:, 2:5]
+            self._inv = np.linalg.inv(Jw.T)
+            self._q_axes = q[2:5].copy()
+        return self._inv  # type: ignore[return-value]
 
     def __call__(self, platform: Any) -> None:
         twin = self.twin
         q, dq = twin.q, twin.dq
-        tau = self.k * (self.q0 - q[3:5]) - self.d * dq[3:5]
-        Jw = self._kin.jacobian(q, self.spec, full=True)[3:, 2:5]  # angular columns theta, phi, psi
+        tau_phi = self.k * (self.q0[0] - q[3]) - self.d * dq[3]
+        tau_psi = self.k * (self.q0[1] - q[4]) - self.d * dq[4]
         try:
-            T = np.linalg.solve(Jw.T, np.array([0.0, tau[0], tau[1]]))
+            M = self._map(q)
         except np.linalg.LinAlgError:
             return
-        n = float(np.linalg.norm(T))
+        # world torque T with zero effect on pitch and the wanted effect on roll and yaw
+        tx = M[0, 1] * tau_phi + M[0, 2] * tau_psi
+        ty = M[1, 1] * tau_phi + M[1, 2] * tau_psi
+        tz = M[2, 1] * tau_phi + M[2, 2] * tau_psi
+        n = math.sqrt(tx * tx + ty * ty + tz * tz)
         if n < 1e-9:
             return
-        u = np.cross(T, [1.0, 0.0, 0.0] if abs(T[0]) < 0.9 * n else [0.0, 1.0, 0.0])
-        u *= 0.05 / np.linalg.norm(u)
-        F = np.cross(T, u) / (2.0 * float(u @ u))
-        pb, cid = twin._pb, twin.client
-        tip = twin.tip
-        for sign in (1.0, -1.0):
-            pb.applyExternalForce(twin.body, twin.tip_link, (sign * F).tolist(), (tip + sign * u).tolist(),
-                                  pb.WORLD_FRAME, physicsClientId=cid)
+        # a couple: +-F at tip +- u with u perpendicular to T, (2u) x F = T
+        if abs(tx) < 0.9 * n:  # u = T x e_x
+            ux, uy, uz = 0.0, tz, -ty
+        else:  # u = T x e_y
+            ux, uy, uz = -tz, 0.0, tx
+        un = math.sqrt(ux * ux + uy * uy + uz * uz)
+        ux, uy, uz = 0.05 * ux / un, 0.05 * uy / un, 0.05 * uz / un
+        c = 1.0 / (2.0 * 0.0025)
+        fx, fy, fz = c * (ty * uz - tz * uy), c * (tz * ux - tx * uz), c * (tx * uy - ty * ux)
+        pb, cid = self._pb, twin.client
+        ls = pb.getLinkState(twin.body, twin.tip_link, physicsClientId=cid)
+        px, py, pz = ls[4]
+        frame = pb.WORLD_FRAME
+        pb.applyExternalForce(twin.body, twin.tip_link, (fx, fy, fz), (px + ux, py + uy, pz + uz), frame,
+                              physicsClientId=cid)
+        pb.applyExternalForce(twin.body, twin.tip_link, (-fx, -fy, -fz), (px - ux, py - uy, pz - uz), frame,
+                              physicsClientId=cid)
 
 
 # ---------------------------------------------------------------------------

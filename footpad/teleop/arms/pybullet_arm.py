@@ -317,8 +317,8 @@ class PybulletArm:
         g = np.array(self._c.calculateInverseDynamics(self.body, list(q), [0.0] * self.n, [0.0] * self.n))
         gn = self.gains
         posture = gn.posture_stiffness * (self.home - q) - gn.posture_damping * dq
-        Jpinv = np.linalg.pinv(J, rcond=1e-3)
-        null = posture - J.T @ (Jpinv.T @ posture)
+        # null-space projection I - J^T (J J^T)^-1 J (slightly damped against singularities)
+        null = posture - J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), J @ posture)
         tau = J.T @ wrench + g + null - gn.joint_damping * dq
         self._tau = np.clip(tau, -IIWA_TORQUE_LIMITS, IIWA_TORQUE_LIMITS)
 
