@@ -173,3 +173,20 @@ def test_virtual_wall_keeps_a_pushed_axis_inside(homed):
     assert upper - margin < homed.twin.q[1] < upper - 1e-4  # in the wall, short of the hard stop
     assert "wall:d2" in s.limits_active
     assert s.effort[1] < 8.0
+
+
+def test_backend_reported_estop_is_mirrored_and_latched(homed):
+    """A fault the backend latches itself (a hardware e-stop input, link loss)
+    blocks effort in the supervisor too, until clear_faults() on the wrapper."""
+    homed.enable()
+    for _ in range(100):
+        cmd(homed, [0.5, 0.0, 0.0, 0.0, 0.0])
+        homed.step()
+    homed.inner.raise_fault(FaultCode.ESTOP, "hardware e-stop input")
+    homed.step()
+    assert any(f.code is FaultCode.ESTOP for f in homed.supervisor.faults)
+    assert np.all(homed.twin.effort == 0.0)
+    with pytest.raises(FaultError):
+        cmd(homed, [0.5, 0.0, 0.0, 0.0, 0.0])
+    homed.clear_faults()
+    assert not homed.supervisor.faults and homed.mode is Mode.IDLE
