@@ -29,6 +29,7 @@ from .pair import PairState, PlatformPair, open_pair
 from .platform import Platform
 from .registry import open_platform as open
 from .registry import parse_url, register_backend
+from .safety import SafetyConfig, SupervisedPlatform
 from .spec import JOINT_NAMES, PlatformSpec, load_spec
 from .state import Capabilities, Fault, FaultCode, Mode, PlatformState
 
@@ -37,6 +38,7 @@ __version__ = "0.1.0"
 __all__ = [
     "JOINT_NAMES", "Capabilities", "CommandError", "DeviceError", "Fault", "FaultCode", "FaultError",
     "FootpadError", "HomingError", "LinkError", "Mode", "NotHomedError", "PairState", "Platform",
-    "PlatformPair", "PlatformSpec", "PlatformState", "ProtocolError", "SpecError", "StateError",
+    "PlatformPair", "PlatformSpec", "PlatformState", "ProtocolError", "SafetyConfig", "SpecError", "StateError",
+    "SupervisedPlatform",
     "URLError", "load_spec", "open", "open_pair", "parse_url", "register_backend",
 ]

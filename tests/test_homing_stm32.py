@@ -73,3 +73,27 @@ def test_firmware_homing_and_host_centering_over_the_link(firmware_platform):
             break
         time.sleep(0.02)
     assert (last.FxDes, last.FyDes, last.TphiDes) == (0.0, 0.0, 0.0)  # zero effort left on the device
+
+
+def test_supervised_link_to_a_firmware_homing_at_boot_is_not_faulted_by_silence():
+    """A tool that only reads (monitor, record) must not trip the command
+    watchdog while the firmware runs its own power-up homing."""
+    from footpad.sim.firmware import VirtualFirmware
+    from footpad.sim.serial_port import FirmwareServer
+    from footpad.sim.twin import Twin
+    from footpad.spec import PlatformSpec
+
+    spec = PlatformSpec.paper("right")
+    twin = Twin(spec)
+    fw = VirtualFirmware(twin, spec)  # boots in homing, like the real firmware
+    try:
+        with FirmwareServer(fw, "pty") as server:
+            with footpad.open(server.platform_url(timeout=0.5), safety=SAFETY) as p:
+                t_end = time.monotonic() + 1.5  # three watchdog periods of silence
+                while time.monotonic() < t_end:
+                    s = p.read()
+                    time.sleep(0.01)
+                assert not [f for f in s.faults if f.code.value == "watchdog"], s.faults
+                assert s.mode is not Mode.FAULTED
+    finally:
+        twin.close()

@@ -135,6 +135,7 @@ class Stm32Platform(Platform):
         self._stopping = False
         self._state_des = gen1.NORMAL
         self._state_pending = False
+        self._device_procedure = False  # True while the mode mirrors a firmware procedure
         self._wrong_id_reported = False
         self._wrong_id_count = 0
         self._last_bad_id = 0
@@ -319,11 +320,13 @@ class Stm32Platform(Platform):
         mode = self._mode
         if mode not in (Mode.FAULTED, Mode.CLOSED):
             if s.state == gen1.HOMING:
-                self._mode = Mode.HOMING
+                self._mode, self._device_procedure = Mode.HOMING, True
             elif s.state == gen1.CENTERING:
-                self._mode = Mode.CENTERING
-            elif s.state == gen1.NORMAL and mode in (Mode.HOMING, Mode.CENTERING):
-                self._mode = Mode.IDLE
+                self._mode, self._device_procedure = Mode.CENTERING, True
+            elif s.state == gen1.NORMAL and mode in (Mode.HOMING, Mode.CENTERING) and self._device_procedure:
+                # the firmware's own procedure ended; a host procedure (e.g. host
+                # centering through begin_procedure) keeps its mode
+                self._mode, self._device_procedure = Mode.IDLE, False
             if mode is Mode.ENABLED and s.state != gen1.NORMAL and not self._state_pending:
                 faults = (Fault(FaultCode.DEVICE, f"firmware left normal operation by itself (now {name}): reset?",
                                 s.t),)
@@ -418,6 +421,13 @@ class Stm32Platform(Platform):
                                     "('homing') (or home()) and wait for 'normal' before enable()")
             super().enable()
 
+    def begin_procedure(self, mode: Mode) -> None:
+        """A host procedure (e.g. host-side centering) owns the mode until
+        ``end_procedure``; the device reaching normal does not end it."""
+        with self._lock:
+            super().begin_procedure(mode)
+            self._device_procedure = False
+
     def request_device_state(self, state: str) -> None:
         """Set the firmware's state via ``stateDes``: ``"homing"``,
         ``"centering"`` or ``"normal"`` (sends a zero wrench with it).  The
@@ -434,6 +444,7 @@ class Stm32Platform(Platform):
             self._requested = np.zeros(N_JOINTS)
             self._send(np.zeros(N_JOINTS), code)
             self._applied = np.zeros(N_JOINTS)
+            self._device_procedure = code != gen1.NORMAL
             if self._mode is not Mode.FAULTED:
                 if code == gen1.HOMING:
                     self._mode = Mode.HOMING
