@@ -14,24 +14,10 @@ median / goal (below 1 meets the goal).  Goals: one ``tip_position`` +
 from __future__ import annotations
 
 import argparse
-import platform
 import sys
-import time
-from typing import Callable
-
 import numpy as np
 
-
-def _times(fn: Callable[[], object], n: int, warmup: int = 3) -> np.ndarray:
-    for _ in range(warmup):
-        fn()
-    out = np.empty(n)
-    clock = time.perf_counter
-    for i in range(n):
-        t0 = clock()
-        fn()
-        out[i] = clock() - t0
-    return out
+from _common import median, p99, print_table, run_header, time_calls
 
 
 def _fmt(seconds: float) -> str:
@@ -77,28 +63,25 @@ def main(argv: list[str] | None = None) -> int:
         dyn.mass_matrix(single[next(it) & 63])
 
     rows = [
-        ("tip_position + jacobian, one q", _times(fk_jac, n_single), 20e-6, "goal"),
-        ("tip_position, 1e6 q (vectorised)", _times(lambda: kin.tip_position(Q, spec), n_vec, warmup=1), 100e-3, "goal"),
-        ("jacobian, 1e6 q (vectorised)", _times(lambda: kin.jacobian(Q, spec), max(3, n_vec // 5), warmup=1), 1.0, "ref 1 s"),
-        ("Dynamics.gravity, one q", _times(grav, n_single), 100e-6, "ref 100 us"),
-        ("Dynamics.mass_matrix, one q", _times(mass, n_single), 100e-6, "ref 100 us"),
-        ("workspace_volume (8, 4, 2 mm)", _times(lambda: workspace_volume(spec), n_ws, warmup=0), 10.0, "goal"),
+        ("tip_position + jacobian, one q", time_calls(fk_jac, n_single, warmup=3), 20e-6, "goal"),
+        ("tip_position, 1e6 q (vectorised)", time_calls(lambda: kin.tip_position(Q, spec), n_vec, warmup=1), 100e-3, "goal"),
+        ("jacobian, 1e6 q (vectorised)", time_calls(lambda: kin.jacobian(Q, spec), max(3, n_vec // 5), warmup=1), 1.0, "ref 1 s"),
+        ("Dynamics.gravity, one q", time_calls(grav, n_single, warmup=3), 100e-6, "ref 100 us"),
+        ("Dynamics.mass_matrix, one q", time_calls(mass, n_single, warmup=3), 100e-6, "ref 100 us"),
+        ("workspace_volume (8, 4, 2 mm)", time_calls(lambda: workspace_volume(spec), n_ws, warmup=0), 10.0, "goal"),
     ]
 
-    print(f"footpad kinematics benchmark  (python {platform.python_version()}, numpy {np.__version__}, "
-          f"{platform.machine()}, {'quick' if args.quick else 'full'} run)")
-    header = f"{'operation':<36} {'calls':>6} {'median':>11} {'p99':>11} {'goal':>11} {'median/goal':>12}"
-    print(header)
-    print("-" * len(header))
+    print(run_header("footpad kinematics benchmark", args.quick))
     worst = 0.0
+    table = []
     for name, t, goal, kind in rows:
-        med = float(np.median(t))
-        p99 = float(np.percentile(t, 99))
+        med = median(t)
         ratio = med / goal
         if kind == "goal":
             worst = max(worst, ratio)
         label = _fmt(goal) + ("" if kind == "goal" else "*")
-        print(f"{name:<36} {len(t):>6} {_fmt(med):>11} {_fmt(p99):>11} {label:>11} {ratio:>12.3f}")
+        table.append((name, len(t), _fmt(med), _fmt(p99(t)), label, f"{ratio:.3f}"))
+    print_table(("operation", "calls", "median", "p99", "goal", "median/goal"), table, (36, 6, 11, 11, 11, 12))
     print("* reference only (no goal in the issue)")
     print("all goals met" if worst < 1.0 else "GOAL MISSED")
     return 0 if worst < 1.0 else 1

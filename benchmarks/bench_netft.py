@@ -17,30 +17,16 @@ from __future__ import annotations
 
 import argparse
 import os
-import queue
 import re
 import signal
 import subprocess
 import sys
-import threading
 import time
 
-import numpy as np
+from _common import median, p99, print_table, run_header, stdout_lines
 
 from footpad.drivers.netft import NetFT, decode_datagram, encode_records
 from footpad.drivers.netft_cal import CalInfo
-
-
-def _lines(proc: subprocess.Popen) -> "queue.Queue[str]":
-    q: "queue.Queue[str]" = queue.Queue()
-
-    def pump() -> None:
-        assert proc.stdout is not None
-        for line in proc.stdout:
-            q.put(line)
-
-    threading.Thread(target=pump, daemon=True).start()
-    return q
 
 
 def stream_run(seconds: float, rate: float, buffer: int) -> dict:
@@ -49,7 +35,7 @@ def stream_run(seconds: float, rate: float, buffer: int) -> dict:
            "--rate", str(rate), "--buffer", str(buffer)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
-        q = _lines(proc)
+        q = stdout_lines(proc)
         rdt = q.get(timeout=30).split()
         cal = q.get(timeout=5).split()
         with NetFT(rdt[2], int(rdt[3]), cal_port=int(cal[3]), timeout=2.0) as ft:
@@ -91,8 +77,7 @@ def time_per_call(fn, n: int, repeats: int) -> tuple[float, float]:
         for _ in range(n):
             fn()
         per.append((time.perf_counter() - t) / n)
-    a = np.array(per)
-    return float(np.median(a)), float(np.percentile(a, 99))
+    return median(per), p99(per)
 
 
 def main() -> None:
@@ -107,8 +92,8 @@ def main() -> None:
 
     r = stream_run(seconds, args.rate, args.buffer)
     mode = "real-time" if args.buffer == 1 else f"buffered x{args.buffer}"
+    print(run_header("footpad Net F/T benchmark", args.quick))
     print(f"Net F/T stream on loopback, {mode}, {seconds:g} s, goal {args.rate:g} Hz with 0 drops")
-    print(f"{'metric':<34}{'value':>14}{'goal':>12}{'ratio':>10}")
     rows = [
         ("received rate [Hz]", r["rate"], args.rate),
         ("records received", r["records"], r["expected"]),
@@ -118,9 +103,9 @@ def main() -> None:
         ("receiver CPU [% of one core]", 100 * r["rx_cpu"], 100.0),
         ("client process CPU [% of one core]", 100 * r["proc_cpu"], 100.0),
     ]
-    for name, val, goal in rows:
-        ratio = f"{val / goal:10.3f}" if goal else f"{'-':>10}"
-        print(f"{name:<34}{val:>14.1f}{goal:>12.1f}{ratio}")
+    print_table(("metric", "value", "goal", "ratio"),
+                [(name, f"{val:.1f}", f"{goal:.1f}", f"{val / goal:.3f}" if goal else "-") for name, val, goal in rows],
+                (34, 13, 11, 9), rule=False)
     print(f"(records goal = ft_sequence span of the run / stride; box sent {r['box_sent_records']} records "
           f"in the whole run, {r['box_late']} skipped for lateness)")
 
@@ -136,17 +121,18 @@ def main() -> None:
     pre = one
     enc_med, _ = time_per_call(lambda: encode_records([(1, 1, 0, 1, -2, 3, -4, 5, -6)]), 1000, repeats)
     print()
-    print(f"{'per-datagram time [us]':<34}{'median':>10}{'p99':>10}{'budget':>10}{'ratio':>10}")
     budget = 1e6 / args.rate
+    table = []
     for name, fn in (
         ("decode_datagram, 1 record", lambda: decode_datagram(pre)),
         ("decode_datagram, 10 records", lambda: decode_datagram(ten)),
         ("NetFT.feed (full path, 1 record)", feed_one),
     ):
-        med, p99 = time_per_call(fn, 1000, repeats)
+        med, top = time_per_call(fn, 1000, repeats)
         if fn is feed_one:
-            med, p99 = med - enc_med, p99 - enc_med  # subtract the test datagram's encoding
-        print(f"{name:<34}{med * 1e6:>10.2f}{p99 * 1e6:>10.2f}{budget:>10.1f}{med * 1e6 / budget:>10.3f}")
+            med, top = med - enc_med, top - enc_med  # subtract the test datagram's encoding
+        table.append((name, f"{med * 1e6:.2f}", f"{top * 1e6:.2f}", f"{budget:.1f}", f"{med * 1e6 / budget:.3f}"))
+    print_table(("per-datagram time [us]", "median", "p99", "budget", "ratio"), table, (34, 9, 9, 9, 9), rule=False)
     ft.close()
     print("budget = one RDT period at the goal rate; ratio = median / budget")
 

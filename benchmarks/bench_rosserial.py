@@ -25,14 +25,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import queue
 import signal
 import subprocess
 import sys
-import threading
 import time
 
 import numpy as np
+from _common import median, p99, print_table, run_header, stdout_lines
 
 from footpad.drivers import gen1
 from footpad.drivers.rosserial import FrameDecoder, encode_frame
@@ -64,19 +63,7 @@ def bench_decoder(n_frames: int, chunk: int, repeats: int) -> dict:
             for f in d.feed(c):
                 gen1.FOOT_OUTPUT.unpack(f.data)
         rates_unpack.append(n_frames / (time.perf_counter() - t0))
-    return {"chunk": chunk, "fps": float(np.median(rates)), "fps_unpack": float(np.median(rates_unpack))}
-
-
-def _lines(proc: subprocess.Popen) -> "queue.Queue[str]":
-    q: "queue.Queue[str]" = queue.Queue()
-
-    def pump() -> None:
-        assert proc.stdout is not None
-        for line in proc.stdout:
-            q.put(line)
-
-    threading.Thread(target=pump, daemon=True).start()
-    return q
+    return {"chunk": chunk, "fps": median(rates), "fps_unpack": median(rates_unpack)}
 
 
 def bench_end_to_end(seconds: float) -> dict:
@@ -87,7 +74,7 @@ def bench_end_to_end(seconds: float) -> dict:
            "--stamp", "monotonic", "--port", "pty", "--baud", str(BAUD)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
-        url = _lines(proc).get(timeout=60).strip()
+        url = stdout_lines(proc).get(timeout=60).strip()
         p = footpad.open(url, supervise=False, timeout=0.5)
         try:
             arrivals: list[tuple[float, float]] = []
@@ -135,29 +122,29 @@ def main() -> None:
     repeats = 3 if args.quick else 5
     seconds = args.seconds or (4.0 if args.quick else 15.0)
 
-    print(f"rosserial benchmark ({'quick' if args.quick else 'full'}); line limit at {BAUD} baud 8N1: "
-          f"{LINE_FPS:.0f} frames/s of {FRAME} bytes")
+    print(run_header("footpad rosserial benchmark", args.quick))
+    print(f"line limit at {BAUD} baud 8N1: {LINE_FPS:.0f} frames/s of {FRAME} bytes")
     print()
-    print(f"{'decoder':34s} {'frames/s':>12s} {'x line rate':>12s} {'goal':>8s}")
+    table = []
     for chunk in (64, 4096):
         r = bench_decoder(n, chunk, repeats)
-        print(f"{'framing, ' + str(chunk) + '-byte chunks':34s} {r['fps']:12.0f} {r['fps'] / LINE_FPS:11.0f}x {'>=100x':>8s}")
-        print(f"{'framing + unpack, ' + str(chunk) + '-byte chunks':34s} {r['fps_unpack']:12.0f} "
-              f"{r['fps_unpack'] / LINE_FPS:11.0f}x {'>=100x':>8s}")
+        for what, fps in (("framing", r["fps"]), ("framing + unpack", r["fps_unpack"])):
+            table.append((f"{what}, {chunk}-byte chunks", f"{fps:.0f}", f"{fps / LINE_FPS:.0f}x", ">=100x"))
+    print_table(("decoder", "frames/s", "x line rate", "goal"), table, (34, 12, 12, 8), rule=False)
     print()
     e = bench_end_to_end(seconds)
     ms = 1e3
     print(f"end to end over a pty at {BAUD} baud, {e['seconds']:.1f} s (firmware in another process)")
-    print(f"{'metric':44s} {'value':>10s} {'goal':>12s}")
-    print(f"{'telemetry rate [frames/s]':44s} {e['fps']:10.1f} {'':>12s}")
-    print(f"{'  fraction of the line limit':44s} {100 * e['fps'] / LINE_FPS:9.1f}% {'>= 95 %':>12s}")
+    table = [("telemetry rate [frames/s]", f"{e['fps']:.1f}", ""),
+             ("  fraction of the line limit", f"{100 * e['fps'] / LINE_FPS:.1f}%", ">= 95 %")]
     for name, lat in (("UART hand-off -> decoded by reader", e["dec_lat"]),
                       ("UART hand-off -> read() in a 1 kHz loop", e["read_lat"])):
         if len(lat):
-            print(f"{name + ' median [ms]':44s} {np.median(lat) * ms:10.3f} {'':>12s}")
-            print(f"{name + ' p99 [ms]':44s} {np.percentile(lat, 99) * ms:10.3f} {'< 2 ms':>12s}")
-    print(f"{'reader thread CPU [% of one core]':44s} {100 * e['cpu']:9.1f}% {'< 10 %':>12s}")
-    print(f"{'decoder rejects during the run':44s} {e['rejected']:10d}")
+            table.append((name + " median [ms]", f"{median(lat) * ms:.3f}", ""))
+            table.append((name + " p99 [ms]", f"{p99(lat) * ms:.3f}", "< 2 ms"))
+    table.append(("reader thread CPU [% of one core]", f"{100 * e['cpu']:.1f}%", "< 10 %"))
+    table.append(("decoder rejects during the run", f"{e['rejected']:d}", ""))
+    print_table(("metric", "value", "goal"), table, (52, 10, 12), rule=False)
     print()
     print("latency is measured from the moment the firmware writes the frame (start of its UART time);"
           " add 3.47 ms of wire time for a real 230400-baud UART.")

@@ -17,14 +17,11 @@ Rows:
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
 
 import numpy as np
 
-
-def _percentile(xs: list[float], p: float) -> float:
-    return float(np.percentile(np.asarray(xs), p))
+from _common import median, p99, print_table, run_header
 
 
 def bench_supervisor(n: int) -> list[tuple[str, float, float, str, float | None]]:
@@ -56,8 +53,8 @@ def bench_supervisor(n: int) -> list[tuple[str, float, float, str, float | None]
         tick.append(t2 - t1)
     goal = 10e-6
     return [
-        ("Supervisor.update", statistics.median(upd), _percentile(upd, 99), "10 us", statistics.median(upd) / goal),
-        ("Supervisor.tick", statistics.median(tick), _percentile(tick, 99), "10 us", statistics.median(tick) / goal),
+        ("Supervisor.update", median(upd), p99(upd), "10 us", median(upd) / goal),
+        ("Supervisor.tick", median(tick), p99(tick), "10 us", median(tick) / goal),
     ]
 
 
@@ -109,9 +106,9 @@ def bench_wrapper(n: int) -> list[tuple[str, float, float, str, float | None]]:
     over = [b - a for a, b in zip(r, s)]
     goal = 10e-6
     return [
-        ("raw command_effort (baseline)", statistics.median(r), _percentile(r, 99), "-", None),
-        ("supervised command_effort", statistics.median(s), _percentile(s, 99), "-", None),
-        ("command_effort overhead", statistics.median(over), _percentile(over, 99), "10 us", statistics.median(over) / goal),
+        ("raw command_effort (baseline)", median(r), p99(r), "-", None),
+        ("supervised command_effort", median(s), p99(s), "-", None),
+        ("command_effort overhead", median(over), p99(over), "10 us", median(over) / goal),
     ]
 
 
@@ -136,10 +133,10 @@ def bench_procedures(runs: int) -> list[tuple[str, float, float, str, float | No
         cen_sim.append(c.time)
         cen_wall.append(t2 - t1)
     return [
-        ("home() simulated time [s]", statistics.median(home_sim), max(home_sim), "30 s timeout", statistics.median(home_sim) / 30.0),
-        ("home() wall time, lockstep [s]", statistics.median(home_wall), max(home_wall), "-", None),
-        ("center() simulated time [s]", statistics.median(cen_sim), max(cen_sim), "-", None),
-        ("center() wall time, lockstep [s]", statistics.median(cen_wall), max(cen_wall), "-", None),
+        ("home() simulated time [s]", median(home_sim), max(home_sim), "30 s timeout", median(home_sim) / 30.0),
+        ("home() wall time, lockstep [s]", median(home_wall), max(home_wall), "-", None),
+        ("center() simulated time [s]", median(cen_sim), max(cen_sim), "-", None),
+        ("center() wall time, lockstep [s]", median(cen_wall), max(cen_wall), "-", None),
     ]
 
 
@@ -150,14 +147,15 @@ def main() -> None:
     n = 5000 if args.quick else 50000
     runs = 1 if args.quick else 4
     rows = bench_supervisor(n) + bench_wrapper(n) + bench_procedures(runs)
-    print(f"{'benchmark':34s} {'median':>12s} {'p99/max':>12s} {'goal':>14s} {'ratio':>7s}")
-    for name, med, p99, goal, ratio in rows:
+    print(run_header("footpad safety benchmark", args.quick))
+    table = []
+    for name, med, top, goal, ratio in rows:
         if name.endswith("[s]"):
-            m, p = f"{med:.3f} s", f"{p99:.3f} s"
+            m, p = f"{med:.3f} s", f"{top:.3f} s"
         else:
-            m, p = f"{med * 1e6:.2f} us", f"{p99 * 1e6:.2f} us"
-        rs = f"{ratio:.2f}" if ratio is not None else "-"
-        print(f"{name:34s} {m:>12s} {p:>12s} {goal:>14s} {rs:>7s}")
+            m, p = f"{med * 1e6:.2f} us", f"{top * 1e6:.2f} us"
+        table.append((name, m, p, goal, f"{ratio:.2f}" if ratio is not None else "-"))
+    print_table(("benchmark", "median", "p99/max", "goal", "ratio"), table, (34, 12, 12, 14, 7), rule=False)
     print("(time rows: median and max over start positions; us rows: median and p99 over cycles)")
 
 

@@ -24,33 +24,19 @@ possible in Python; ratio = goal / median (>= 1 meets it).
 from __future__ import annotations
 
 import argparse
-import gc
-import platform
 import sys
-import time
 from typing import Callable
 
 import numpy as np
+
+from _common import median, p99, print_table, run_header, time_calls
 
 GOAL_US = 1000.0
 
 
 def _time(cycle: Callable[[], None], n: int, warmup: int = 100) -> np.ndarray:
-    for _ in range(warmup):
-        cycle()
-    out = np.empty(n)
-    clock = time.perf_counter
-    gc_was = gc.isenabled()
-    gc.disable()
-    try:
-        for i in range(n):
-            t0 = clock()
-            cycle()
-            out[i] = clock() - t0
-    finally:
-        if gc_was:
-            gc.enable()
-    return out * 1e6
+    """Per-cycle wall times [us], garbage collector off while timing."""
+    return time_calls(cycle, n, warmup, disable_gc=True) * 1e6
 
 
 def _session(arms: str):  # type: ignore[no-untyped-def]
@@ -101,8 +87,8 @@ def main(argv: list[str] | None = None) -> int:
     rows: list[tuple[str, str, str, str, str]] = []
 
     def row(label: str, us: np.ndarray) -> None:
-        med, p99 = float(np.median(us)), float(np.percentile(us, 99))
-        rows.append((label, f"{med:9.1f}", f"{p99:9.1f}", f"{GOAL_US:6.0f}", f"{GOAL_US / med:6.2f}"))
+        med = median(us)
+        rows.append((label, f"{med:.1f}", f"{p99(us):.1f}", f"{GOAL_US:.0f}", f"{GOAL_US / med:.2f}"))
 
     # -- the control law alone ----------------------------------------------------
     session, close = _session("point-mass")
@@ -132,13 +118,8 @@ def main(argv: list[str] | None = None) -> int:
     m = res.metrics
     sim_t = float(res.log["t"][-1])
 
-    print(f"# bench_teleop  python {platform.python_version()}  {platform.machine()}  "
-          f"{'quick' if args.quick else 'full'} ({n} cycles per row)")
-    head = ("row", "median us", "p99 us", "goal", "goal/med")
-    widths = (40, 10, 10, 7, 9)
-    print("  ".join(h.ljust(w) for h, w in zip(head, widths)))
-    for r in rows:
-        print("  ".join(c.ljust(w) for c, w in zip(r, widths)))
+    print(run_header("footpad teleop benchmark", args.quick, f"{n} cycles per row"))
+    print_table(("row", "median us", "p99 us", "goal us", "goal/med"), rows, (40, 10, 10, 7, 9))
     print(f"demo ({sim_t:.1f} s simulated, 2 ms control period): wall {m.wall_time:.1f} s, "
           f"real-time factor {m.real_time_factor:.2f}")
     print(m.table())

@@ -9,6 +9,7 @@ description of the bench instead of repeating URLs::
     [left]
     url  = "stm32:/dev/footpad-left?side=left"
     spec = "left"                    # paper default for that side
+    usb_serial = "066DFF545052836687043621"  # optional: the board's USB serial (`footpad udev`)
 
     [right]
     url  = "stm32:/dev/footpad-right?side=right"
@@ -71,7 +72,7 @@ __all__ = [
 ENV_VAR = "FOOTPAD_CONFIG"
 SIDES = ("left", "right")
 _TOP_KEYS = ("name", "left", "right", "sensor", "safety", "telefunctioning")
-_PLATFORM_KEYS = ("url", "spec", "spec_overrides")
+_PLATFORM_KEYS = ("url", "spec", "spec_overrides", "usb_serial")
 _SENSOR_KEYS = ("kind", "host", "port", "side", "rate", "timeout")
 _SENSOR_KINDS = ("netft",)
 _TELE_KEYS = ("preset", "scale", "gain", "rotation", "platform_origin", "robot_origin")
@@ -89,12 +90,15 @@ class ConfigError(FootpadError, ValueError):
 @dataclass(frozen=True)
 class PlatformConfig:
     """One platform of the setup: its ``side``, ``url`` and ``spec`` (None =
-    the backend's default).  ``spec_source`` says where the spec came from."""
+    the backend's default).  ``spec_source`` says where the spec came from.
+    ``usb_serial``: the board's USB serial number (optional; ``footpad udev
+    --config`` writes the stable ``/dev/footpad-<side>`` rules from it)."""
 
     side: str
     url: str
     spec: PlatformSpec | None = None
     spec_source: str = "backend default"
+    usb_serial: str | None = None
 
     def open(self, **options: Any) -> "Platform":
         """``footpad.open(url, spec=spec, **options)``."""
@@ -335,7 +339,12 @@ def _platform(ctx: _Ctx, side: str, value: Any) -> PlatformConfig:
     except FootpadError as exc:
         raise ctx.fail(f"{side}.url", str(exc)) from None
     spec, source = _spec(ctx, side, table)
-    return PlatformConfig(side=side, url=url, spec=spec, spec_source=source)
+    serial = table.get("usb_serial")
+    if serial is not None and (not isinstance(serial, str) or not serial.strip()):
+        raise ctx.fail(f"{side}.usb_serial", f"must be a non-empty string (the board's USB serial number, "
+                                             f"see `footpad list`), got {serial!r}")
+    return PlatformConfig(side=side, url=url, spec=spec, spec_source=source,
+                          usb_serial=serial.strip() if serial is not None else None)
 
 
 def _number(ctx: _Ctx, value: Any, key: str, *, minimum: float | None = None) -> float:

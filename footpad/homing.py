@@ -170,6 +170,19 @@ def _check_fault(platform: "Platform", state: PlatformState, what: str) -> None:
         raise HomingError(f"{what} aborted by a fault: {why}")
 
 
+def _homing_start(platform: "Platform", axis_timeout: float | None,
+                  total_timeout: float | None) -> tuple[float, float, PlatformState, list[int]]:
+    """Common start of both homing paths: the per-axis and total timeouts [s]
+    (``spec.homing`` defaults), a first state read (raising on an active
+    fault) and the indices of the axes that have a limit switch."""
+    h = platform.spec.homing
+    t_axis = float(axis_timeout if axis_timeout is not None else h.axis_timeout)
+    t_total = float(total_timeout if total_timeout is not None else h.total_timeout)
+    state = platform.read()
+    _check_fault(platform, state, "homing")
+    return t_axis, t_total, state, [i for i in range(N_JOINTS) if h.has_switch[i]]
+
+
 def _actuated(platform: "Platform") -> list[int]:
     return [i for i in range(N_JOINTS) if platform.spec.joints.actuated[i]]
 
@@ -338,11 +351,7 @@ def _home_host(platform: "Platform", *, force: bool, verify: bool, seek_effort: 
         "clearance": _per_axis(clearance, _CLEARANCE, "clearance"),
         "lead": np.asarray(_LEAD, dtype=float),
     }
-    t_axis = float(axis_timeout if axis_timeout is not None else h.axis_timeout)
-    t_total = float(total_timeout if total_timeout is not None else h.total_timeout)
-    state = platform.read()
-    _check_fault(platform, state, "homing")
-    axes_idx = [i for i in range(N_JOINTS) if h.has_switch[i]]
+    t_axis, t_total, state, axes_idx = _homing_start(platform, axis_timeout, total_timeout)
     for i in axes_idx:
         for key in ("seek_effort", "seek_speed", "fine_speed", "backoff", "clearance"):
             if not opts[key][i] > 0:
@@ -448,11 +457,7 @@ def _home_firmware(platform: "Platform", *, axis_timeout: float | None, total_ti
     constant-effort seek lets an axis rebound from its stop by a few cm)."""
     spec = platform.spec
     h = spec.homing
-    t_total = float(total_timeout if total_timeout is not None else h.total_timeout)
-    t_axis = float(axis_timeout if axis_timeout is not None else h.axis_timeout)
-    state = platform.read()
-    _check_fault(platform, state, "homing")
-    axes_idx = [i for i in range(N_JOINTS) if h.has_switch[i]]
+    t_axis, t_total, state, axes_idx = _homing_start(platform, axis_timeout, total_timeout)
     platform.begin_procedure(Mode.HOMING)
     t0 = platform.clock()
     zero = np.zeros(N_JOINTS)

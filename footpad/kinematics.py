@@ -144,6 +144,17 @@ def tip_position(q: ArrayLike, spec: PlatformSpec | None = None) -> NDArray[np.f
     return _tip_position_many(qv, g)
 
 
+def tip_position_scalar(q: "list[float] | tuple[float, ...]", geometry: Geometry) -> tuple[float, float, float]:
+    """The scalar path of :func:`tip_position` on plain floats: ``q`` five
+    numbers [m, m, rad, rad, rad] (not validated), ``geometry`` the spec's
+    :class:`~footpad.spec.Geometry`; returns ``(x, y, z)`` [m] in Sigma_0,
+    bit for bit what :func:`tip_position` gives (for per-cycle callers)."""
+    d1, d2, th, ph, ps = q
+    g = geometry
+    sin, cos = math.sin, math.cos
+    return _eq4(g.a2s, g.a3, g.d5, g.a6, d1, d2, sin(th), cos(th), sin(ph), cos(ph), sin(ps), cos(ps))
+
+
 _CHUNK = 16384  # rows per block of the vectorised closed form (temporaries stay in cache)
 
 

@@ -20,6 +20,7 @@ force mapping and the zero-effort guarantee on every exit path.
 from __future__ import annotations
 
 import abc
+import math
 import threading
 import time
 import weakref
@@ -39,6 +40,8 @@ if TYPE_CHECKING:  # pragma: no cover
 CycleHook = Callable[["Platform", PlatformState], None]
 
 _EFFORT_MODES = (Mode.ENABLED, Mode.HOMING, Mode.CENTERING)
+_F64 = np.dtype(np.float64)
+_isfinite = math.isfinite
 
 
 class _EmergencyZero:
@@ -58,7 +61,13 @@ class _EmergencyZero:
 
 
 def validate_vector(value: ArrayLike, n: int, what: str) -> NDArray[np.float64]:
-    """``value`` as a finite float vector of length ``n`` or a CommandError."""
+    """``value`` as a finite float vector of length ``n`` (a new array) or a CommandError."""
+    if type(value) is np.ndarray and value.dtype == _F64 and value.shape == (n,):
+        # fast path (every control cycle): a float64 vector of the right shape
+        arr = value.copy()
+        if not all(map(_isfinite, arr.tolist())):
+            raise CommandError(f"{what}: contains NaN or inf: {arr.tolist()}")
+        return arr
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -93,6 +102,7 @@ class Platform(abc.ABC):
         self._requested = np.zeros(N_JOINTS)
         self._applied = np.zeros(N_JOINTS)
         self._passive = ~np.asarray(spec.joints.actuated, dtype=bool)
+        self._passive_idx = tuple(i for i in range(N_JOINTS) if not spec.joints.actuated[i])
         self._hooks: list[CycleHook] = []
         self._dynamics: Dynamics | None = None
         self._next_tick: float | None = None
@@ -278,7 +288,8 @@ class Platform(abc.ABC):
             self._check_open()
             dev = self._read_device()
             # Non-latched faults are conditions: they show while the device reports them.
-            self._faults = [f for f in self._faults if f.latched]
+            if self._faults:
+                self._faults = [f for f in self._faults if f.latched]
             for f in dev.faults:
                 if not any(g.code == f.code and g.axis == f.axis and g.latched == f.latched for g in self._faults):
                     self._faults.append(f)
@@ -287,8 +298,13 @@ class Platform(abc.ABC):
                     self._mode = Mode.FAULTED
             if dev.fresh or self._last is None:
                 self._seq += 1
+            q = dev.q
+            if type(q) is np.ndarray and q.shape == (N_JOINTS,) and q.dtype == _F64:
+                tip = np.array(kinematics.tip_position_scalar(q.tolist(), self.spec.geometry))
+            else:
+                tip = kinematics.tip_position(q, self.spec)
             state = PlatformState(
-                t=dev.t, seq=self._seq, q=dev.q, dq=dev.dq, tip=kinematics.tip_position(dev.q, self.spec),
+                t=dev.t, seq=self._seq, q=q, dq=dev.dq, tip=tip,
                 wrench=dev.wrench, effort=dev.effort, effort_requested=self._requested.copy(),
                 limit_switches=dev.limit_switches, homed=dev.homed, mode=self._mode,
                 faults=tuple(self._faults), limits_active=dev.limits_active, device_state=dev.device_state,
@@ -311,12 +327,14 @@ class Platform(abc.ABC):
         effort on a passive joint, :class:`StateError` when not enabled.  An
         all-zero command is accepted in every open mode."""
         arr = validate_vector(tau, N_JOINTS, "effort")
-        if np.any(arr[self._passive] != 0.0):
-            bad = [JOINT_NAMES[i] for i in np.flatnonzero(self._passive & (arr != 0.0))]
-            raise CommandError(f"effort on passive joint(s) {', '.join(bad)} refused; they have no actuator")
+        vals = arr.tolist()
+        for i in self._passive_idx:
+            if vals[i] != 0.0:
+                bad = [JOINT_NAMES[j] for j in self._passive_idx if vals[j] != 0.0]
+                raise CommandError(f"effort on passive joint(s) {', '.join(bad)} refused; they have no actuator")
         with self._lock:
             self._check_open()
-            if self._mode not in _EFFORT_MODES and np.any(arr != 0.0):
+            if self._mode not in _EFFORT_MODES and any(v != 0.0 for v in vals):
                 if self._mode is Mode.FAULTED:
                     raise FaultError("platform faulted: " + "; ".join(map(str, self._latched())))
                 raise StateError(f"effort refused in mode {self._mode.value}: call enable() (after home())")
@@ -398,7 +416,7 @@ class Platform(abc.ABC):
             self._hooks.remove(hook)
 
     def _run_cycle_hooks(self, state: PlatformState) -> None:
-        for hook in list(self._hooks):
+        for hook in tuple(self._hooks):
             hook(self, state)
 
     def step(self) -> None:

@@ -99,14 +99,28 @@ _FAULT = {
 
 _JOINTS = "joint order d1, d2, theta, phi, psi"
 
-SCHEMAS: dict[str, dict[str, Any]] = {
-    "state": {
+def _nullable(schema: dict[str, Any]) -> dict[str, Any]:
+    """``schema`` or JSON ``null`` (an optional field)."""
+    return {"anyOf": [schema, {"type": "null"}]}
+
+
+def _message(title: str, description: str, properties: dict[str, Any], required: Sequence[str]) -> dict[str, Any]:
+    """A top-level message schema; every message carries the platform ``side`` first."""
+    return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "title": "footpad.PlatformState",
-        "description": "One sample of a foot platform, SI units. null in a number array means NaN.",
+        "title": title,
+        "description": description,
         "type": "object",
-        "properties": {
-            "side": {"type": "string", "enum": list(SIDES)},
+        "properties": {"side": {"type": "string", "enum": list(SIDES)}, **properties},
+        "required": ["side", *required],
+    }
+
+
+SCHEMAS: dict[str, dict[str, Any]] = {
+    "state": _message(
+        "footpad.PlatformState",
+        "One sample of a foot platform, SI units. null in a number array means NaN.",
+        {
             "t": {"type": "number", "description": "platform clock [s], monotonic"},
             "seq": {"type": "integer", "description": "sample counter"},
             "q": _num_array(5, f"joint positions [m, m, rad, rad, rad], {_JOINTS}"),
@@ -122,57 +136,47 @@ SCHEMAS: dict[str, dict[str, Any]] = {
             "limits_active": {"type": "array", "items": {"type": "string"}},
             "device_state": {"type": "string"},
         },
-        "required": ["side", "t", "seq", "q", "dq", "tip", "wrench", "effort", "effort_requested",
-                     "limit_switches", "homed", "mode", "faults", "limits_active", "device_state"],
-    },
-    "command": {
-        "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "title": "footpad.Command",
-        "description": "A command sent to a platform.",
-        "type": "object",
-        "properties": {
-            "side": {"type": "string", "enum": list(SIDES)},
+        ["t", "seq", "q", "dq", "tip", "wrench", "effort", "effort_requested",
+         "limit_switches", "homed", "mode", "faults", "limits_active", "device_state"],
+    ),
+    "command": _message(
+        "footpad.Command",
+        "A command sent to a platform.",
+        {
             "t": {"type": "number", "description": "platform clock when commanded [s]"},
             "kind": {"type": "string", "enum": ["effort", "force"],
                      "description": "effort: joint effort (5,) [N, Nm]; force: tip force (3,) [N] + optional torque (3,) [Nm]"},
             "value": _num_array(None, "the commanded vector (effort (5,) or force (3,))"),
-            "torque": {"anyOf": [_num_array(3, "torque on theta, phi, psi [Nm]"), {"type": "null"}]},
-            "applied": {"anyOf": [_num_array(5, "joint effort the platform reported as applied [N, Nm]"),
-                                  {"type": "null"}]},
+            "torque": _nullable(_num_array(3, "torque on theta, phi, psi [Nm]")),
+            "applied": _nullable(_num_array(5, "joint effort the platform reported as applied [N, Nm]")),
         },
-        "required": ["side", "t", "kind", "value", "torque", "applied"],
-    },
-    "faults": {
-        "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "title": "footpad.Faults",
-        "description": "The active fault list of a platform, written whenever it changes.",
-        "type": "object",
-        "properties": {
-            "side": {"type": "string", "enum": list(SIDES)},
+        ["t", "kind", "value", "torque", "applied"],
+    ),
+    "faults": _message(
+        "footpad.Faults",
+        "The active fault list of a platform, written whenever it changes.",
+        {
             "t": {"type": "number", "description": "platform clock [s]"},
             "mode": {"type": "string", "enum": [m.value for m in Mode]},
             "faults": {"type": "array", "items": _FAULT},
         },
-        "required": ["side", "t", "mode", "faults"],
-    },
-    "arm": {
-        "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "title": "footpad.ArmSample",
-        "description": "Teleoperation: the robot arm driven by this foot, robot base frame, SI units.",
-        "type": "object",
-        "properties": {
-            "side": {"type": "string", "enum": list(SIDES)},
+        ["t", "mode", "faults"],
+    ),
+    "arm": _message(
+        "footpad.ArmSample",
+        "Teleoperation: the robot arm driven by this foot, robot base frame, SI units.",
+        {
             "t": {"type": "number", "description": "clock of the teleoperation loop [s]"},
             "position": _num_array(3, "end-effector position [m]"),
             "velocity": _num_array(3, "end-effector linear velocity [m/s]"),
-            "orientation": {"anyOf": [_num_array(4, "end-effector orientation quaternion x y z w"), {"type": "null"}]},
-            "wrench": {"anyOf": [_num_array(6, "measured external wrench Fx Fy Fz [N] Tx Ty Tz [Nm]"), {"type": "null"}]},
-            "desired_position": {"anyOf": [_num_array(3, "position target from the foot [m]"), {"type": "null"}]},
-            "command": {"anyOf": [_num_array(None, "control force / velocity sent to the arm"), {"type": "null"}]},
-            "foot_force": {"anyOf": [_num_array(3, "force rendered to the foot [N]"), {"type": "null"}]},
+            "orientation": _nullable(_num_array(4, "end-effector orientation quaternion x y z w")),
+            "wrench": _nullable(_num_array(6, "measured external wrench Fx Fy Fz [N] Tx Ty Tz [Nm]")),
+            "desired_position": _nullable(_num_array(3, "position target from the foot [m]")),
+            "command": _nullable(_num_array(None, "control force / velocity sent to the arm")),
+            "foot_force": _nullable(_num_array(3, "force rendered to the foot [N]")),
         },
-        "required": ["side", "t", "position", "velocity"],
-    },
+        ["t", "position", "velocity"],
+    ),
 }
 
 
@@ -205,6 +209,11 @@ def _f(x: float) -> float | None:
 
 def _arr(a: ArrayLike) -> list[float | None]:
     return [_f(v) for v in np.asarray(a, dtype=float).ravel().tolist()]
+
+
+def _opt_arr(a: ArrayLike | None) -> list[float | None] | None:
+    """:func:`_arr` of an optional field (None stays None)."""
+    return None if a is None else _arr(a)
 
 
 _INF_TOKEN = {math.inf: "\u0000footpad+inf", -math.inf: "\u0000footpad-inf"}
@@ -467,8 +476,8 @@ class Recorder:
             raise RecordingError(f"{kind} command must have {5 if kind == 'effort' else 3} values, got {len(value)}")
         self._write(side, "command", {
             "side": side, "t": _f(t), "kind": kind, "value": value,
-            "torque": None if torque is None else _arr(torque),
-            "applied": None if applied is None else _arr(applied),
+            "torque": _opt_arr(torque),
+            "applied": _opt_arr(applied),
         }, float(t))
 
     def write_arm(self, side: str, *, t: float, position: ArrayLike, velocity: ArrayLike, **optional: ArrayLike | None) -> None:
@@ -481,8 +490,7 @@ class Recorder:
             raise RecordingError(f"unknown arm field(s) {', '.join(unknown)}; accepted: {', '.join(_ARM_OPTIONAL)}")
         obj: dict[str, Any] = {"side": side, "t": _f(t), "position": _arr(position), "velocity": _arr(velocity)}
         for key in _ARM_OPTIONAL:
-            value = optional.get(key)
-            obj[key] = None if value is None else _arr(value)
+            obj[key] = _opt_arr(optional.get(key))
         self._write(side, "arm", obj, float(t))
 
     def attach(self, platform: Any, side: str | None = None) -> Callable[..., None]:

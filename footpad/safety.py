@@ -43,6 +43,11 @@ __all__ = ["Decision", "SafetyConfig", "SupervisedPlatform", "Supervisor", "supe
 _LIMIT_NAMES = ("velocity",)
 
 
+def _flags(values: Any) -> list[Any]:
+    """Per-joint flags as a plain list (for a cheap comparison)."""
+    return values.tolist() if type(values) is np.ndarray else list(values)
+
+
 class SupervisedPlatform(Platform):
     """A platform whose every command passes the safety :class:`Supervisor`.
 
@@ -67,6 +72,10 @@ class SupervisedPlatform(Platform):
         self._hook = self._on_cycle
         # backends that add logic to command_effort (e.g. a link check) keep it
         self._plain_command = type(inner).command_effort is Platform.command_effort
+        # the cycle hook's tick: (supervisor epoch after it, clock, state, decision), or None;
+        # read() right after it (same sample, nothing changed) reuses its decision
+        self._hook_tick: tuple[int, float, PlatformState, Decision] | None = None
+        self._applied_l: list[float] | None = None  # effort of self._decision as floats
         inner.add_cycle_hook(self._hook)
 
     # ------------------------------------------------------- pass-through
@@ -214,18 +223,44 @@ class SupervisedPlatform(Platform):
         with self._guard:
             state = self.inner.read()
             self._state = state
-            decision = self._tick(state)
+            decision = self._reuse_hook_tick(state)
+            if decision is None:
+                decision = self._tick(state)
             return self._annotate(state, decision)
+
+    def _reuse_hook_tick(self, state: PlatformState) -> Decision | None:
+        """The cycle hook's decision when ``supervisor.tick`` on ``state`` now
+        would decide exactly the same: no supervisor call since the hook, the
+        same clock and the same inputs (mode, sample, faults, q, dq, homed),
+        and a decision that latched nothing and applies no brake (ticks then
+        are idempotent: no time elapsed, every latch already set).  Else None."""
+        hook = self._hook_tick
+        if hook is None:
+            return None
+        epoch, t, hs, decision = hook
+        if (epoch != self.supervisor.epoch or decision is not self._decision or decision.braking
+                or decision.new_faults or self.inner.closed):
+            return None
+        if not (state.seq == hs.seq and state.mode is hs.mode and state.faults == hs.faults
+                and float(self.inner.clock()) == t and state.q.tolist() == hs.q.tolist()
+                and state.dq.tolist() == hs.dq.tolist() and _flags(state.homed) == _flags(hs.homed)):
+            return None
+        return decision
 
     def _annotate(self, state: PlatformState, decision: Decision | None) -> PlatformState:
         state.effort_requested = np.array(self._user_request)
         if decision is not None:
-            extra = tuple(x for x in decision.limits if x not in state.limits_active)
-            if any(f.code is FaultCode.VELOCITY for f in decision.faults):
+            if decision.limits:
+                extra = tuple(x for x in decision.limits if x not in state.limits_active)
+            else:
+                extra = ()
+            if decision.faults and any(f.code is FaultCode.VELOCITY for f in decision.faults):
                 extra += tuple(x for x in _LIMIT_NAMES if x not in extra)
-            state.limits_active = tuple(state.limits_active) + extra
-        state.faults = self.inner.faults
-        state.mode = self.inner.mode
+            if extra or type(state.limits_active) is not tuple:
+                state.limits_active = tuple(state.limits_active) + extra
+        inner = self.inner
+        state.faults = inner.faults
+        state.mode = inner.mode
         self._last = state
         return state
 
@@ -282,6 +317,7 @@ class SupervisedPlatform(Platform):
     def _apply(self, decision: Decision) -> NDArray[np.float64]:
         """Write ``decision`` to the backend, mirroring new latched faults."""
         self._decision = decision
+        self._applied_l = decision.effort.tolist()
         inner = self.inner
         for f in decision.new_faults:
             if not any(g.code == f.code and g.axis == f.axis and g.latched for g in inner.faults):
@@ -318,7 +354,7 @@ class SupervisedPlatform(Platform):
         prev = self._decision
         decision = self.supervisor.tick(self.inner.clock(), state)
         if (prev is None or decision.new_faults or decision.braking or prev.braking
-                or not np.array_equal(decision.effort, prev.effort)):
+                or decision.effort.tolist() != self._applied_l):
             self._apply(decision)
         else:
             self._decision = decision
@@ -338,7 +374,9 @@ class SupervisedPlatform(Platform):
         user's loop has stopped (watchdog, stale telemetry, walls, thermal)."""
         with self._guard:
             self._state = state
-            self._tick(state)
+            decision = self._tick(state)
+            if decision is not None:
+                self._hook_tick = (self.supervisor.epoch, decision.t, state, decision)
 
     # ------------------------------------------------------------- misc
 

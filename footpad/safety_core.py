@@ -220,10 +220,33 @@ class Decision:
     braking: bool = False
     ramp: float = 1.0
 
+    @classmethod
+    def _make(
+        cls, t: float, effort: NDArray[np.float64], requested: NDArray[np.float64], limits: tuple[str, ...],
+        faults: tuple[Fault, ...], new_faults: tuple[Fault, ...], braking: bool, ramp: float,
+    ) -> "Decision":
+        """The per-cycle constructor: every field given, in declaration order,
+        set without the frozen dataclass' per-field ``object.__setattr__``
+        (the instance is as immutable as one from ``Decision(...)``)."""
+        d = object.__new__(cls)
+        d.__dict__.update(
+            t=t, effort=effort, requested=requested, limits=limits, faults=faults,
+            new_faults=new_faults, braking=braking, ramp=ramp,
+        )
+        return d
+
     @property
     def blocked(self) -> bool:
         """True when user effort cannot pass (fault, disabled, not homed)."""
         return any(x in self.limits for x in ("fault", "disabled", "not_homed"))
+
+
+def _all_at(values: "list[bool] | NDArray[np.bool_]", idx: tuple[int, ...]) -> bool:
+    """``all(values[i] for i in idx)`` without a generator."""
+    for i in idx:
+        if not values[i]:
+            return False
+    return True
 
 
 _BRAKE_CODES = frozenset((FaultCode.VELOCITY,))
@@ -267,6 +290,7 @@ class Supervisor:
         self._armed = False
         self._latched: list[Fault] = []
         self._last: Decision | None = None
+        self.epoch = getattr(self, "epoch", 0) + 1  #: bumped by every call that may change a decision
 
     # ----------------------------------------------------------- observers
 
@@ -302,6 +326,7 @@ class Supervisor:
     def clear_faults(self, t: float) -> None:
         """Clear every latch.  The next entry into an effort mode ramps again
         and re-arms the watchdog; a cause still present trips again."""
+        self.epoch += 1
         self._latched.clear()
         self._req = [0.0] * N_JOINTS
         self._was_effort_mode = False
@@ -328,6 +353,7 @@ class Supervisor:
             if f.code == code and f.axis == axis:
                 return f
         fault = Fault(code=code, cause=cause, t=t, axis=axis, latched=True)
+        self.epoch += 1
         self._latched.append(fault)
         return fault
 
@@ -343,6 +369,7 @@ class Supervisor:
         return math.sqrt(self._cont2[i] + (self._peak2[i] - self._cont2[i]) * x)
 
     def _decide(self, t: float, state: PlatformState, req: list[float] | None) -> Decision:
+        self.epoch += 1
         L = self.limits
         act = self._act
         # -- time and the thermal charge of what was applied since the last decision
@@ -376,13 +403,21 @@ class Supervisor:
         n_before = len(self._latched)
         q = state.q.tolist()
         dq = state.dq.tolist()
+        homed = state.homed
+        if type(homed) is np.ndarray:
+            homed = homed.tolist()  # plain bools: per-element numpy indexing is slow
         # -- mirror latched faults the platform reports (device e-stop, link loss, ...)
         for f in state.faults:
             if f.latched and not any(g.code == f.code and g.axis == f.axis for g in self._latched):
                 self._latched.append(f)
         # -- checks that latch
         if effort_mode:
-            finite = all(math.isfinite(q[i]) and math.isfinite(dq[i]) for i in act)
+            isfinite = math.isfinite
+            finite = True
+            for i in act:
+                if not (isfinite(q[i]) and isfinite(dq[i])):
+                    finite = False
+                    break
             if not finite:
                 self._latch(FaultCode.SENSOR, "joint state contains NaN or inf", t)
             wd = L.watchdog_period
@@ -394,7 +429,6 @@ class Supervisor:
                             f"no new telemetry sample for {t - self._t_seq:.3f} s (limit {sp:g} s)", t)
             if finite:
                 vt = L.velocity_threshold
-                homed = state.homed
                 for i in act:
                     if homed[i] and abs(dq[i]) > vt[i]:
                         self._latch(FaultCode.VELOCITY,
@@ -405,7 +439,7 @@ class Supervisor:
             self._req = req
             self._t_wd = t
             self._armed = effort_mode
-        new = tuple(self._latched[n_before:])
+        new = tuple(self._latched[n_before:]) if len(self._latched) != n_before else ()
         held = self._req
         out = [0.0] * N_JOINTS
         limits: list[str] = []
@@ -428,13 +462,14 @@ class Supervisor:
         elif not effort_mode:
             if any(held[i] != 0.0 for i in act):
                 limits.append("disabled")
-        elif mode is not Mode.HOMING and not all(state.homed[i] for i in act):
+        elif mode is not Mode.HOMING and not _all_at(homed, act):
             limits.append("not_homed")
         else:
             homing = mode is Mode.HOMING
             hb = L.homing_effort
             wlo, whi, won = self._wall_lo, self._wall_hi, self._walls_on
             m, k, d = L.wall_margin, L.wall_stiffness, L.wall_damping
+            budget, energy, taper_b, peak = self._budget, self._energy, self._taper_b, self._peak
             for i in act:
                 u = held[i]
                 if not homing and won[i]:
@@ -460,10 +495,12 @@ class Supervisor:
                 if homing and abs(u) > hb[i]:
                     u = hb[i] if u > 0 else -hb[i]
                     limits.append("homing:" + self._names[i])
-                lim = self._thermal_limit(i)
+                # self._thermal_limit(i), inlined for its common case (cold: the peak)
+                b = budget[i]
+                lim = peak[i] if b > 0.0 and (b - energy[i]) / taper_b[i] >= 1.0 else self._thermal_limit(i)
                 if u > lim or u < -lim:
                     u = lim if u > 0 else -lim
-                    limits.append(("peak:" if lim >= self._peak[i] else "thermal:") + self._names[i])
+                    limits.append(("peak:" if lim >= peak[i] else "thermal:") + self._names[i])
                 out[i] = u
             if L.ramp_time > 0.0:
                 ramp = (t - self._t_enter) / L.ramp_time
@@ -476,9 +513,9 @@ class Supervisor:
                 else:
                     ramp = 1.0
         self._applied = out
-        decision = Decision(
-            t=t, effort=np.array(out), requested=np.array(held), limits=tuple(limits),
-            faults=tuple(self._latched), new_faults=new, braking=braking, ramp=ramp,
+        decision = Decision._make(
+            t, np.array(out), np.array(held), tuple(limits) if limits else (),
+            tuple(self._latched) if self._latched else (), new, braking, ramp,
         )
         self._last = decision
         return decision
@@ -504,3 +541,8 @@ def resolve_config(config: SafetyConfig | Mapping[str, Any] | str | None) -> Saf
 
 
 __all__ = ["Decision", "EFFORT_MODES", "Limits", "SafetyConfig", "Supervisor", "resolve_config"]
+
+# Decision._make sets every field by name: keep it in step with the dataclass.
+assert tuple(f.name for f in fields(Decision)) == (
+    "t", "effort", "requested", "limits", "faults", "new_faults", "braking", "ramp"
+), "update Decision._make"

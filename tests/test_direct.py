@@ -270,3 +270,35 @@ def test_pwm_set_value_and_left_spec_without_sensor(tmp_path):
         res = 2 * left.drive.current_limit * 0.001 / 0.8 * left.drive.torque_constant / left.drive.pulley_radius
         assert p.emulation.twin.effort[:2] == pytest.approx(applied[:2], abs=res)
         assert applied[:2] == pytest.approx([-3.0, 2.0], abs=1e-9)
+
+
+@pytest.mark.parametrize("packed", [False, True], ids=["discrete-inputs", "packed-inputs"])
+def test_cycle_request_count_and_fault_detection(tmp_path, packed):
+    """One cycle = the input read(s) + one set-value write; enables are
+    written only when they change; a dropped ready line is still caught."""
+    extra = [("[io.modbus]", "[io.modbus]\ndigital_in_register = 16")] if packed else []
+    p = footpad.open(f"direct:{_lab(tmp_path, *extra)}?lockstep=1", supervise=False)
+    try:
+        module, node, io = p.emulation.module, p.emulation.server, p.io
+        p.begin_procedure(Mode.HOMING)
+        p.command_effort([1.0, -1.0, 0.05, 0, 0])  # enables go high here (zero set values first)
+        assert module.do[:3] == [True, True, True]
+        p.step()
+        for k in range(3):
+            before, served = io.stats.requests, node.requests
+            p.read()
+            p.command_effort([1.0 + 0.1 * k, -1.0, 0.05, 0, 0])
+            expected = 2 if packed else 3
+            assert io.stats.requests - before == expected and node.requests - served == expected
+            p.step()
+        module.inject_fault(2, AmplifierFault.HALL_SENSOR)
+        s = p.read()
+        assert s.mode is Mode.FAULTED
+        assert any(f.code is FaultCode.DEVICE and f.axis == 2 for f in s.faults)
+        assert module.ao[:3] == [0.0, 0.0, 0.0] and module.do[:3] == [False, False, False]
+        # limit switches still arrive through the packed registers
+        module.set_switch(0, True)
+        assert p.read().limit_switches[0]
+    finally:
+        p.close()
+    assert module.motor_currents() == [0.0] * 5 and module.do[:3] == [False, False, False]

@@ -3,7 +3,6 @@ USB-id filtering, Net F/T probing of the emulated box over UDP on 127.0.0.1."""
 
 from __future__ import annotations
 
-import contextlib
 import os
 import socket
 import threading
@@ -19,26 +18,14 @@ from footpad.drivers.gen1 import FOOT_OUTPUT
 from footpad.sim.netft_box import NetFTBox
 
 
-
-@contextlib.contextmanager
-def firmware_on_pty(side: str):
-    """The virtual firmware (light numpy plant) served on a pseudo-terminal; yields the pty path."""
-    from footpad.sim.firmware import SimplePlant, VirtualFirmware
-    from footpad.sim.serial_port import FirmwareServer
-    from footpad.spec import PlatformSpec
-
-    fw = VirtualFirmware(SimplePlant(PlatformSpec.paper(side)))
-    with FirmwareServer(fw, "pty") as server:
-        yield server.url
-
-
 # ---------------------------------------------------------------------------
 # serial: the virtual firmware on a pseudo-terminal
 
 @pytest.mark.timeout(30)
 @pytest.mark.parametrize("side", ["right", "left"])
-def test_probe_virtual_firmware_on_pty(side):
-    with firmware_on_pty(side) as path:
+def test_probe_virtual_firmware_on_pty(side, firmware):
+    with firmware(side=side) as server:
+        path = server.url
         dev = probe_serial(path, timeout=3.0)
         assert dev.status == "ok", dev.status
         assert dev.side == side

@@ -173,3 +173,45 @@ def test_config_from_dict():
     assert cfg.limits.continuous == 4.0 and cfg.set_value == "pwm"
     with pytest.raises(CommandError, match="unknown"):
         EsconChannelConfig.from_dict({"curent_range": 1}, set_value_channel=0, enable_channel=0)
+
+
+class _CountingIO(MemoryIO):
+    """Counts the I/O calls (one request each on a request/response transport)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.calls: list[str] = []
+
+    def read_inputs(self, digital, analog):  # type: ignore[no-untyped-def]
+        self.calls.append("read_inputs")
+        return super().read_inputs(digital, analog)
+
+    def write_digital(self, values):  # type: ignore[no-untyped-def]
+        self.calls.append("write_digital")
+        super().write_digital(values)
+
+    def write_analog(self, values):  # type: ignore[no-untyped-def]
+        self.calls.append("write_analog")
+        super().write_analog(values)
+
+
+def test_group_status_reads_through_read_inputs_and_enables_only_on_change():
+    io = _CountingIO()
+    cfgs = {j: EsconChannelConfig(set_value_channel=j, enable_channel=j, ready_channel=j, monitor_channel=4 + j)
+            for j in range(3)}
+    group = EsconGroup(io, {j: EsconChannel(io, c) for j, c in cfgs.items()})
+    group.enable()
+    assert io.calls == ["write_analog", "write_digital"]  # zero set values first, then enables
+    io.calls.clear()
+    for k in range(3):
+        group.set_currents({0: 0.5 * k, 1: -1.0, 2: 2.0})
+    assert io.calls == ["write_analog"] * 3  # set values every cycle, enables untouched
+    io.calls.clear()
+    io.set_inputs(analog={4: 0.8, 5: -0.8, 6: 0.0}, digital={0: True, 1: False, 2: True})
+    st_ = group.status()
+    assert io.calls == ["read_inputs"]
+    assert st_[0].ok and st_[1].fault is AmplifierFault.NOT_READY and st_[2].ok
+    assert st_[0].current_measured == pytest.approx(1.0) and st_[1].current_measured == pytest.approx(-1.0)
+    io.calls.clear()
+    group.disable()  # exit path: always writes, even though nothing "changed" on the host side
+    assert io.calls == ["write_analog", "write_digital"] and io.ao[:3] == [0.0] * 3 and io.do[:3] == [False] * 3

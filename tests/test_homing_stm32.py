@@ -22,19 +22,12 @@ SAFETY = dict(watchdog_period=0.5, stale_period=0.5)
 
 
 @pytest.fixture
-def firmware_platform():
-    from footpad.sim.firmware import FirmwareConfig, VirtualFirmware
-    from footpad.sim.serial_port import FirmwareServer
-    from footpad.sim.twin import Twin
-    from footpad.spec import PlatformSpec
-
-    spec = PlatformSpec.paper("right")
-    twin = Twin(spec, q0=[0.05, -0.08, 1.0, 0.17, 0.0])
-    fw = VirtualFirmware(twin, spec, config=FirmwareConfig(boot_state=2))  # powered up in normal_op
-    with FirmwareServer(fw, "pty") as server:
+def firmware_platform(firmware):
+    # the twin as plant, powered up in normal_op (boot_state 2); the twin is closed after the server stops
+    with firmware(plant="twin", q0=[0.05, -0.08, 1.0, 0.17, 0.0], boot_state=2) as server:
+        fw = server.firmware
         with footpad.open(server.platform_url(timeout=0.5), period=0.005, safety=SAFETY) as p:
-            yield p, twin, fw
-    twin.close()
+            yield p, fw.plant, fw
 
 
 def test_firmware_homing_and_host_centering_over_the_link(firmware_platform):

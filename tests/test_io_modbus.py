@@ -19,12 +19,12 @@ from footpad.sim.io_node import EmulatedIOModule, ModbusIONode, default_amplifie
 pytestmark = pytest.mark.timeout(60)
 
 
-@pytest.fixture
-def stack():
+@pytest.fixture(params=["pymodbus", "lean"])
+def stack(request):
     cm = ChannelMap()
     amps = default_amplifiers(cm)
     module = EmulatedIOModule(cm, amps)
-    node = ModbusIONode(module)
+    node = ModbusIONode(module, engine=request.param)
     port = node.start()
     io = ModbusIO.tcp("127.0.0.1", port, timeout=1.0)
     yield module, node, io, amps
@@ -114,6 +114,116 @@ def test_custom_layout_addresses():
             assert io.read_analog([4]) == pytest.approx([-1.0], abs=1e-3)
         finally:
             io.close()
+
+
+@pytest.mark.parametrize("engine", ["pymodbus", "lean"])
+def test_packed_digital_inputs_one_request_per_cycle(engine):
+    """digital_in_register: the digital inputs also live in input registers
+    (16 per register); read_inputs fetches them with the analog inputs in one fc 4."""
+    cm = ChannelMap()
+    layout = ModbusLayout(digital_in_register=16)
+    module = EmulatedIOModule(cm, default_amplifiers(cm), n_digital_in=20)
+    with ModbusIONode(module, layout, engine=engine) as node:
+        io = ModbusIO.tcp("127.0.0.1", node.port, layout, timeout=1.0)
+        try:
+            module.set_inputs(analog={3: 1.25, 4: -7.5}, digital={3: True, 4: False, 5: True, 17: True, 19: False})
+            module.inject_fault(1, AmplifierFault.THERMAL)  # ready (DI 1) drops
+            before, served = io.stats.requests, node.requests
+            levels, volts = io.read_inputs([0, 1, 2, 3, 4, 5, 17, 19], [0, 1, 2, 3, 4])
+            assert io.stats.requests - before == 1 and node.requests - served == 1
+            assert levels == [True, False, True, True, False, True, True, False]
+            assert volts == pytest.approx([0.0, 0.0, 0.0, 1.25, -7.5], abs=1e-3)
+            # the raw registers: bit k of register 16 + k // 16 is digital input k
+            raw = io.client.read_input_registers(16, count=2, device_id=1).registers
+            assert raw == [0b101101, 0b10]
+            # single-kind reads use the packed registers too; discrete inputs stay served
+            assert io.read_digital([17, 1]) == [True, False]
+            assert io.client.read_discrete_inputs(0, count=6, device_id=1).bits[:6] == [True, False, True, True, False, True]
+        finally:
+            io.close()
+
+
+def test_packed_digital_inputs_far_apart_fall_back_to_two_requests():
+    cm = ChannelMap()
+    layout = ModbusLayout(digital_in_register=300)  # > 125 registers from the analog inputs
+    module = EmulatedIOModule(cm, default_amplifiers(cm))
+    with ModbusIONode(module, layout) as node:
+        io = ModbusIO.tcp("127.0.0.1", node.port, layout, timeout=1.0)
+        try:
+            module.set_inputs(analog={3: 2.0}, digital={4: True})
+            before = io.stats.requests
+            levels, volts = io.read_inputs([0, 4, 5], [3])
+            assert io.stats.requests - before == 2
+            assert levels == [True, True, False] and volts == pytest.approx([2.0], abs=1e-3)
+        finally:
+            io.close()
+
+
+def test_lean_server_speaks_modbus_tcp():
+    """The lean engine against raw frames: read-backs, exception replies, junk."""
+    cm = ChannelMap()
+    module = EmulatedIOModule(cm, default_amplifiers(cm))
+    with pytest.raises(ValueError, match="Modbus TCP only"):
+        ModbusIONode(module, framer="rtu", engine="lean")
+    with ModbusIONode(module, engine="lean") as node:
+        with socket.create_connection(("127.0.0.1", node.port), timeout=2.0) as s:
+            def ask(pdu: bytes, unit: int = 9, tid: int = 0x1234) -> bytes:
+                s.sendall(struct.pack(">HHHB", tid, 0, len(pdu) + 1, unit) + pdu)
+                head = s.recv(7)
+                rtid, proto, length, runit = struct.unpack(">HHHB", head)
+                assert (rtid, proto, runit) == (tid, 0, unit)
+                body = b""
+                while len(body) < length - 1:
+                    body += s.recv(length - 1 - len(body))
+                return body
+
+            assert ask(bytes([16, 0, 1, 0, 2, 4, 0x40, 0x00, 0xC0, 0x00])) == bytes([16, 0, 1, 0, 2])
+            assert module.ao[1] == pytest.approx(5.0, abs=1e-3) and module.ao[2] == pytest.approx(-5.0, abs=1e-3)
+            assert ask(bytes([3, 0, 1, 0, 2])) == bytes([3, 4, 0x40, 0x00, 0xC0, 0x00])
+            assert ask(bytes([15, 0, 0, 0, 3, 1, 0b101])) == bytes([15, 0, 0, 0, 3])
+            assert module.do[:3] == [True, False, True]
+            assert ask(bytes([1, 0, 0, 0, 3])) == bytes([1, 1, 0b101])
+            assert ask(bytes([5, 0, 0, 0x12, 0x34])) == bytes([0x85, 3])  # coil value must be FF00 / 0000
+            assert ask(bytes([43, 14, 1, 0])) == bytes([43 | 0x80, 1])  # unsupported function
+            assert ask(bytes([4, 0, 0, 0, 200])) == bytes([0x84, 3])  # count beyond 125
+            assert ask(bytes([4, 0, 200, 0, 1])) == bytes([0x84, 2])  # address outside the table
+            assert ask(bytes([2, 0, 0, 0, 3])) == bytes([2, 1, 0b111])  # the three ESCONs ready
+            assert ask(bytes([16, 0, 0, 0, 2, 3, 0, 0, 0])) == bytes([0x90, 3])  # byte count mismatch
+            s.sendall(b"\x00\x01\x00\x00\xff\xff\x01")  # impossible length: the node drops the link
+            assert s.recv(16) == b""
+        assert node.requests == 10
+
+
+def test_packed_layout_validation():
+    with pytest.raises(CommandError, match="digital_in_register"):
+        ModbusLayout(digital_in_register=-2)
+    with pytest.raises(CommandError, match="digital_in_register"):
+        ModbusLayout.from_dict({"digital_in_register": 70000})
+    cm = ChannelMap()
+    module = EmulatedIOModule(cm, default_amplifiers(cm))
+    with pytest.raises(RuntimeError, match="overlap"):  # the emulator refuses an impossible map
+        ModbusIONode(module, ModbusLayout(digital_in_register=4)).start()
+
+
+@given(st.lists(st.booleans(), min_size=8, max_size=8), st.lists(st.floats(-10, 10), min_size=8, max_size=8),
+       st.lists(st.integers(0, 7), min_size=1, max_size=8), st.lists(st.integers(0, 7), min_size=1, max_size=8))
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+def test_read_inputs_matches_the_process_image(packed_stack, di, ai, dch, ach):
+    module, io = packed_stack
+    module.set_inputs(analog=dict(enumerate(ai)), digital=dict(enumerate(di)))
+    levels, volts = io.read_inputs(dch, ach)
+    assert levels == [di[c] for c in dch]
+    assert volts == pytest.approx([ai[c] for c in ach], abs=10.0 / 32767)
+
+
+@pytest.fixture(scope="module")
+def packed_stack():
+    module = EmulatedIOModule(ChannelMap(), {})  # no amplifiers: every input is the test's
+    layout = ModbusLayout(digital_in_register=8)
+    with ModbusIONode(module, layout) as node:
+        io = ModbusIO.tcp("127.0.0.1", node.port, layout, timeout=1.0)
+        yield module, io
+        io.close()
 
 
 def test_connection_refused_is_link_error():

@@ -19,13 +19,9 @@ WATCHDOG = 0.3  # relaxed from 0.1 s: the link runs in wall-clock time on a load
 
 
 @pytest.fixture
-def link():
-    from footpad.sim.firmware import FirmwareConfig, SimplePlant, VirtualFirmware
-    from footpad.sim.serial_port import FirmwareServer
-    from footpad.spec import PlatformSpec
-
-    fw = VirtualFirmware(SimplePlant(PlatformSpec.paper("right")), config=FirmwareConfig(boot_state=2))
-    with FirmwareServer(fw, "pty") as server:
+def link(firmware):
+    with firmware(boot_state=2) as server:
+        fw = server.firmware
         with footpad.open(server.platform_url(timeout=0.5), period=0.005,
                           safety=dict(watchdog_period=WATCHDOG, stale_period=0.5)) as p:
             yield p, fw

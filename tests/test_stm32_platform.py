@@ -10,8 +10,7 @@ import subprocess
 import sys
 import textwrap
 import time
-from contextlib import contextmanager
-from typing import Callable, Iterator
+from typing import Callable
 
 import numpy as np
 import pytest
@@ -27,26 +26,6 @@ from footpad.spec import PlatformSpec
 from footpad.state import FaultCode, Mode
 
 pytestmark = pytest.mark.timeout(60)
-
-
-@contextmanager
-def firmware(port: str = "pty", *, plant: str = "simple", side: str = "right", link=None, profile=gen1.GEN1,
-             q0=None, **cfg) -> Iterator[FirmwareServer]:
-    spec = PlatformSpec.paper(side)
-    if plant == "twin":
-        from footpad.sim.twin import Twin
-
-        p = Twin(spec, q0=q0)
-    else:
-        p = SimplePlant(spec, q0=q0)
-    fw = VirtualFirmware(p, spec, config=FirmwareConfig(**cfg), profile=profile)
-    srv = FirmwareServer(fw, port, link=link).start()
-    try:
-        yield srv
-    finally:
-        srv.stop()
-        if hasattr(p, "close"):
-            p.close()
 
 
 def wait_for(pred: Callable[[], bool], timeout: float, what: str) -> None:
@@ -106,7 +85,7 @@ def check_efforts_and_close(srv: FirmwareServer, p: Stm32Platform, plant) -> Non
     assert not fw.configured
 
 
-def test_pty_handshake_homing_readout_efforts_close() -> None:
+def test_pty_handshake_homing_readout_efforts_close(firmware) -> None:
     q0 = (0.05, -0.06, math.radians(-20.0), math.radians(17.0), math.radians(-8.0))
     with firmware("pty", q0=q0, homing_scale=0.3) as srv:
         fw = srv.firmware
@@ -134,7 +113,7 @@ def test_pty_handshake_homing_readout_efforts_close() -> None:
         check_efforts_and_close(srv, p, fw.plant)
 
 
-def test_tcp_with_the_physics_twin_default_timings() -> None:
+def test_tcp_with_the_physics_twin_default_timings(firmware) -> None:
     with firmware("socket://127.0.0.1:0", plant="twin") as srv:
         fw = srv.firmware
         assert srv.url.startswith("socket://127.0.0.1:")
@@ -154,7 +133,7 @@ def test_tcp_with_the_physics_twin_default_timings() -> None:
         check_efforts_and_close(srv, p, fw.plant)
 
 
-def test_zero_effort_on_exception_inside_with() -> None:
+def test_zero_effort_on_exception_inside_with(firmware) -> None:
     with firmware("pty", boot_state=gen1.NORMAL) as srv:
         fw = srv.firmware
         with pytest.raises(RuntimeError, match="user bug"):
@@ -167,7 +146,7 @@ def test_zero_effort_on_exception_inside_with() -> None:
         wait_for(lambda: fw.stats.tx_stops == 1 and fw.applied == (0.0, 0.0, 0.0), 1.0, "TX stop, zero applied")
 
 
-def test_zero_effort_on_garbage_collection() -> None:
+def test_zero_effort_on_garbage_collection(firmware) -> None:
     with firmware("pty", boot_state=gen1.NORMAL) as srv:
         fw = srv.firmware
         p = open_platform(srv)
@@ -180,7 +159,7 @@ def test_zero_effort_on_garbage_collection() -> None:
         assert fw.desired == gen1.FootInput(0.0, 0.0, 0.0, 0.0, 0.0, gen1.NORMAL)
 
 
-def test_closing_during_homing_aborts_to_zero_effort() -> None:
+def test_closing_during_homing_aborts_to_zero_effort(firmware) -> None:
     with firmware("pty") as srv:
         fw = srv.firmware
         p = open_platform(srv)
@@ -194,7 +173,7 @@ def test_closing_during_homing_aborts_to_zero_effort() -> None:
         wait_for(lambda: fw.applied == (0.0, 0.0, 0.0), 1.0, "zero applied")
 
 
-def test_stale_telemetry_faults_and_recovers() -> None:
+def test_stale_telemetry_faults_and_recovers(firmware) -> None:
     with firmware("pty", boot_state=gen1.NORMAL) as srv:
         fw = srv.firmware
         p = open_platform(srv, timeout=0.05)
@@ -219,7 +198,7 @@ def test_stale_telemetry_faults_and_recovers() -> None:
 
 
 @pytest.mark.parametrize("kind", ["pty", "tcp"])
-def test_unplug_gives_link_error_and_replug_recovers(kind: str, tmp_path) -> None:
+def test_unplug_gives_link_error_and_replug_recovers(kind: str, tmp_path, firmware) -> None:
     port, link = ("pty", tmp_path / "footpad-right") if kind == "pty" else ("socket://127.0.0.1:0", None)
     with firmware(port, link=link, boot_state=gen1.NORMAL) as srv:
         fw = srv.firmware
@@ -248,7 +227,7 @@ def test_unplug_gives_link_error_and_replug_recovers(kind: str, tmp_path) -> Non
         assert fw.desired.FxDes == 0.0
 
 
-def test_time_sync_keeps_telemetry_flowing_scaled_timers() -> None:
+def test_time_sync_keeps_telemetry_flowing_scaled_timers(firmware) -> None:
     # timer_scale 0.1: time requests every 0.25 s, silence after 1.1 s without replies
     with firmware("pty", boot_state=gen1.NORMAL, timer_scale=0.1) as srv:
         fw = srv.firmware
@@ -264,7 +243,7 @@ def test_time_sync_keeps_telemetry_flowing_scaled_timers() -> None:
 
 @pytest.mark.slow
 @pytest.mark.timeout(40)
-def test_telemetry_flows_past_15_s_real_timers() -> None:
+def test_telemetry_flows_past_15_s_real_timers(firmware) -> None:
     with firmware("pty", boot_state=gen1.NORMAL) as srv:
         fw = srv.firmware
         with open_platform(srv) as p:
@@ -276,7 +255,7 @@ def test_telemetry_flows_past_15_s_real_timers() -> None:
             assert p.mode is not Mode.FAULTED and p.session.stats.negotiations == 1
 
 
-def test_md5_mismatch_is_a_clear_error() -> None:
+def test_md5_mismatch_is_a_clear_error(firmware) -> None:
     other = MessageDef.parse("custom_msgs/FootOutputMsg", gen1.FOOT_OUTPUT_TEXT.replace("int16 state", "int32 state"))
     fake = gen1.MessageProfile(**{**gen1.GEN1.__dict__, "output": other})
     with firmware("pty", profile=fake) as srv:
@@ -285,7 +264,7 @@ def test_md5_mismatch_is_a_clear_error() -> None:
         assert other.md5 in str(err.value) and gen1.FOOT_OUTPUT_MD5 in str(err.value)
 
 
-def test_wrong_side_is_named() -> None:
+def test_wrong_side_is_named(firmware) -> None:
     with firmware("pty", side="left") as srv:
         with pytest.raises(LinkError, match="/FI_Output/Left"):
             footpad.open(f"stm32:{srv.url}?side=right&connect_timeout=0.5", supervise=False)
@@ -302,7 +281,7 @@ def test_wrong_platform_id_is_refused() -> None:
             footpad.open(srv.platform_url(), supervise=False)
 
 
-def test_url_and_argument_errors(tmp_path) -> None:
+def test_url_and_argument_errors(tmp_path, firmware) -> None:
     with pytest.raises(URLError, match="no serial port"):
         footpad.open("stm32:?side=right", supervise=False)
     with pytest.raises(URLError, match="side"):
@@ -321,7 +300,7 @@ def test_url_and_argument_errors(tmp_path) -> None:
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
-def test_signal_sends_zero_and_exits(sig: int) -> None:
+def test_signal_sends_zero_and_exits(sig: int, firmware) -> None:
     with firmware("pty", boot_state=gen1.NORMAL) as srv:
         fw = srv.firmware
         # SIGTERM: no `with` block (the handler must do it); Ctrl-C: a `with` block unwinds
@@ -348,7 +327,7 @@ def test_signal_sends_zero_and_exits(sig: int) -> None:
         wait_for(lambda: fw.stats.tx_stops == 1, 2.0, "TX stop from close()")
 
 
-def test_sigterm_handler_is_chained_and_restored() -> None:
+def test_sigterm_handler_is_chained_and_restored(firmware) -> None:
     calls: list[int] = []
     prev = signal.signal(signal.SIGTERM, lambda s, f: calls.append(s))
     try:
@@ -369,7 +348,7 @@ def test_sigterm_handler_is_chained_and_restored() -> None:
         signal.signal(signal.SIGTERM, prev)
 
 
-def test_two_platforms_share_nothing() -> None:
+def test_two_platforms_share_nothing(firmware) -> None:
     with firmware("pty", boot_state=gen1.NORMAL) as right, \
             firmware("pty", side="left", boot_state=gen1.NORMAL) as left:
         with open_platform(right) as pr, open_platform(left) as pl:

@@ -121,45 +121,45 @@ def test_rotation_error_is_the_axis_angle_of_rd_rt() -> None:
     assert np.isclose(np.linalg.norm(e), math.pi) and np.isclose(abs(e[2]), math.pi)
 
 
-def test_passive_controller_injects_no_more_energy_than_its_tank() -> None:
-    """Free motion toward a moving attractor: the energy the controller puts into
-    the arm through the non-conservative drive is bounded by the tank."""
-    tank = EnergyTank(s_max=1.0, ds=0.05, dz=0.01)
-    cfg = DSImpedanceConfig(l0=80.0, l1=80.0, passive=True, tank=tank)
-    ctl = DSImpedanceController(cfg)
+def _chase_moving_attractor(ctl: DSImpedanceController, steps: int = 4000):
+    """Drive a frictionless 1.5 kg point-mass arm (2 ms period) with ``ctl`` toward a
+    Lissajous attractor; yields ``(arm period [s], arm state before the step, controller output)``."""
     arm = PointMassArm(mass=1.5, drag=0.0, period=0.002, substeps=4)
-    s0 = ctl.tank.s  # type: ignore[union-attr]
-    injected = 0.0  # work of the non-dissipative part: F.v + v^T D v
-    work = 0.0
-    dissipated = 0.0
-    for k in range(4000):
+    for k in range(steps):
         t = k * arm.period
         target = np.array([0.5 * math.sin(3.0 * t), 0.4 * math.cos(2.0 * t), 0.2 * math.sin(5.0 * t)])
         s = arm.read()
         out = ctl.update(s.position, s.velocity, target, dt=arm.period)
         arm.command_force(out.force)
         arm.step()
+        yield arm.period, s, out
+
+
+def test_passive_controller_injects_no_more_energy_than_its_tank() -> None:
+    """Free motion toward a moving attractor: the energy the controller puts into
+    the arm through the non-conservative drive is bounded by the tank."""
+    tank = EnergyTank(s_max=1.0, ds=0.05, dz=0.01)
+    cfg = DSImpedanceConfig(l0=80.0, l1=80.0, passive=True, tank=tank)
+    ctl = DSImpedanceController(cfg)
+    s0 = ctl.tank.s  # type: ignore[union-attr]
+    injected = 0.0  # work of the non-dissipative part: F.v + v^T D v
+    work = 0.0
+    dissipated = 0.0
+    for period, s, out in _chase_moving_attractor(ctl):
         v = s.velocity
-        work += out.power * arm.period
+        work += out.power * period
         vdv = float(v @ out.damping @ v)
-        dissipated += vdv * arm.period
-        injected += (out.power + vdv) * arm.period
+        dissipated += vdv * period
+        injected += (out.power + vdv) * period
     s_end = ctl.tank.s  # type: ignore[union-attr]
     assert s_end >= 0.0
     # energy balance: what was injected came from the tank (initial level plus refills by dissipation)
     assert injected <= s0 - s_end + dissipated + 0.05 * s0
     # a non-passive controller on the same run would inject far more than the tank holds
     plain = DSImpedanceController(DSImpedanceConfig(l0=80.0, l1=80.0))
-    arm2 = PointMassArm(mass=1.5, drag=0.0, period=0.002, substeps=4)
     inj2 = 0.0
-    for k in range(4000):
-        t = k * arm2.period
-        target = np.array([0.5 * math.sin(3.0 * t), 0.4 * math.cos(2.0 * t), 0.2 * math.sin(5.0 * t)])
-        s = arm2.read()
-        out = plain.update(s.position, s.velocity, target, dt=arm2.period)
-        arm2.command_force(out.force)
-        arm2.step()
-        inj2 += (out.power + float(s.velocity @ out.damping @ s.velocity)) * arm2.period
+    for period, s, out in _chase_moving_attractor(plain):
+        inj2 += (out.power + float(s.velocity @ out.damping @ s.velocity)) * period
     assert inj2 > 5 * s0
 
 

@@ -6,8 +6,9 @@ sensor driven from the host, without the STM32 firmware.
 LS7366R counters, the I/O module (Modbus TCP / RTU or CANopen CiA 401) and
 its channel map, the ESCON set-value configuration, and the Net F/T box.
 With ``emulate = true`` every device is replaced by its emulator (emulated
-LS7366R chips, an in-process Modbus server or CANopen node with amplifier
-models, an emulated Net F/T box) and the plant is the pybullet twin: the real
+LS7366R chips, an in-process Modbus server (the lean Modbus TCP server of
+:mod:`footpad.sim.io_node`; pymodbus' for RTU framing) or CANopen node with
+amplifier models, an emulated Net F/T box) and the plant is the pybullet twin: the real
 drivers run unmodified against them.
 
 Conversions (the only place where counts, volts and amperes meet SI):
@@ -86,6 +87,8 @@ class DirectConfig:
     period: float = 0.001  #: control period [s]
     lockstep: bool = False  #: emulation only: step() advances the twin one period, no sleeping
     seed: int = 0  #: emulation: twin seed (encoder power-up offsets, F/T noise)
+    #: emulation, Modbus TCP: the emulated module's server, "lean" or "pymodbus" (RTU framing: always pymodbus)
+    modbus_server: str = "lean"
     counters: Mapping[int, CounterPort] = field(default_factory=dict)  #: joint -> port
     counter: CounterConfig = CounterConfig()
     origin: str = "dtr"  #: "dtr" or "offset"
@@ -158,6 +161,9 @@ class DirectConfig:
         elif not spec.force_sensor.present and not netft.get("force", False):
             netft = {}
         netft.pop("force", None)
+        modbus_server = str(emulation.pop("modbus_server", "lean"))
+        if modbus_server not in ("lean", "pymodbus"):
+            raise URLError(f"emulation.modbus_server must be 'lean' or 'pymodbus', got {modbus_server!r}")
         period = float(data.get("period", 0.001))
         if not period > 0:
             raise URLError(f"period must be > 0 s, got {period}")
@@ -167,6 +173,7 @@ class DirectConfig:
             period=period,
             lockstep=bool(emulation.pop("lockstep", False)),
             seed=int(emulation.pop("seed", 0)),
+            modbus_server=modbus_server,
             counters=ports,
             counter=counter,
             origin=origin,
@@ -249,8 +256,11 @@ class EmulatedStack:
             from ..sim.io_node import ModbusIONode
 
             layout = ModbusLayout.from_dict(cfg.io.get("modbus", {}))
-            # RTU is emulated as RTU framing over TCP on loopback
-            self.server = ModbusIONode(self.module, layout, framer="rtu" if transport == "modbus-rtu" else "socket")
+            # RTU is emulated as RTU framing over TCP on loopback (pymodbus' server); Modbus TCP by the
+            # lean server: it shares this interpreter with the client, so its Python work is on every cycle
+            rtu = transport == "modbus-rtu"
+            self.server = ModbusIONode(self.module, layout, framer="rtu" if rtu else "socket",
+                                       engine="pymodbus" if rtu else cfg.modbus_server)
             port = self.server.start()
             self.io_options = {"transport": "modbus-tcp", "host": "127.0.0.1", "port": port,
                                "framer": "rtu" if transport == "modbus-rtu" else "socket"}
@@ -456,8 +466,7 @@ class DirectPlatform(Platform):
             for j, ctr in self.counters.items():
                 q[j] = self._count_scale[j] * ctr.read_count() + self._offset[j]
             self.io.refresh()
-            dvals = self.io.read_digital(self._di) if self._di else []
-            avals = self.io.read_analog(self._ai) if self._ai else []
+            dvals, avals = self.io.read_inputs(self._di, self._ai)  # one request per kind, or one in all
         except (LinkError, DeviceError) as exc:
             faults.append(Fault(FaultCode.LINK_LOSS, f"direct platform I/O failed: {exc}", t))
             return DeviceReading(t=t, q=self._q.copy(), dq=np.zeros(N_JOINTS), effort=self._effort.copy(),

@@ -48,7 +48,7 @@ from ..errors import CommandError, URLError
 from ..platform import Platform
 from ..registry import ParsedURL
 from ..spec import JOINT_NAMES, N_JOINTS, PlatformSpec
-from ..state import Capabilities, DeviceReading, Mode
+from ..state import Capabilities, DeviceReading, Mode, PlatformState
 from ..sim.foot import Foot, FootParams
 from ..sim.sensors import JointSensors
 from ..sim.twin import Twin
@@ -112,6 +112,12 @@ class SimPlatform(Platform):
         self._wall0: float | None = None
         self._sat_names = tuple(f"saturation:{n}" for n in JOINT_NAMES)
         self._limits: tuple[str, ...] = ()
+        self._sat_limits: dict[tuple[bool, ...], tuple[str, ...]] = {}
+        # the state step() read for the cycle hooks, with what it was read from
+        # (see _unchanged_since): read() right after returns a copy of it
+        self._hook_read: tuple[tuple[Any, ...], PlatformState] | None = None
+        # only for the device path _read_key describes (a subclass may read more)
+        self._reuse_hook_read = type(self)._read_device is SimPlatform._read_device
 
     @property
     def foot(self) -> Foot:
@@ -137,12 +143,51 @@ class SimPlatform(Platform):
             fresh=fresh,
         )
 
+    def _read_key(self) -> tuple[Any, ...]:
+        """Everything :meth:`read` depends on, as of now (compared by
+        :meth:`_unchanged_since`): the twin's, F/T sensor's and joint sensors'
+        version counters, the saturation names, the mode, the requested effort
+        (by identity: it is replaced, never changed in place), the faults,
+        the sample counter and the reporting options."""
+        twin = self.twin
+        return (
+            twin.version, twin.ft.version, self.sensors.version, self._limits, self._mode,
+            self._requested, self._seq, tuple(self._faults), self.realtime, self._true_velocity, self.spec,
+        )
+
+    def _unchanged_since(self, key: tuple[Any, ...]) -> bool:
+        twin = self.twin
+        return (
+            key[0] == twin.version and key[1] == twin.ft.version and key[2] == self.sensors.version
+            and key[3] is self._limits and key[4] is self._mode and key[5] is self._requested
+            and key[6] == self._seq and key[7] == tuple(self._faults) and key[8] == self.realtime
+            and key[9] == self._true_velocity and key[10] is self.spec
+        )
+
+    def read(self) -> PlatformState:
+        """The latest state (see :meth:`Platform.read`).  The first read after
+        :meth:`step` read the state for the cycle hooks, with nothing changed
+        since, returns a copy of that state taken before the hooks ran: what
+        a new read would give, without reading the sensors again."""
+        hook_read = self._hook_read
+        if hook_read is not None:
+            with self._lock:
+                self._hook_read = None  # used once: the copy is handed out
+                if self._unchanged_since(hook_read[0]):
+                    state = hook_read[1]
+                    self._last = state
+                    return state
+        return super().read()
+
     def _write_effort(self, tau: NDArray[np.float64]) -> NDArray[np.float64]:
         twin = self.twin
         applied = twin.apply_effort(tau)
         if twin.any_saturated:
-            sat = twin.saturated
-            self._limits = tuple(self._sat_names[i] for i in range(N_JOINTS) if sat[i])
+            sat = tuple(twin.saturated.tolist())
+            names = self._sat_limits.get(sat)
+            if names is None:  # at most 2**5 patterns: build each once
+                names = self._sat_limits[sat] = tuple(self._sat_names[i] for i in range(N_JOINTS) if sat[i])
+            self._limits = names
         else:
             self._limits = ()
         return applied
@@ -174,7 +219,13 @@ class SimPlatform(Platform):
         if self.realtime:
             self._pace()
         if hooks:
-            self._run_cycle_hooks(self.read())
+            with self._lock:
+                self._hook_read = None
+                state = self.read()
+                if self._reuse_hook_read:
+                    # a pristine copy: hooks get ``state`` and may keep or change it
+                    self._hook_read = (self._read_key(), state.copy())
+            self._run_cycle_hooks(state)
 
     def _pace(self) -> None:
         now = time.monotonic()

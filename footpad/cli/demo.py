@@ -5,15 +5,70 @@ scripted feet drive two simulated KUKA iiwas that grasp, lift and hold a box
 through load and hammering (phases a-f), with the arms' contact force
 rendered back on the feet.  Prints the paper's metrics next to the paper's
 figures and writes a results figure (PNG) and the log (``.npz`` + CSV).
+
+``--config SETUP.toml``: the simulated task (:class:`footpad.teleop.task.TaskConfig`)
+has no field for platform specs, safety overrides or telefunctioning maps --
+it opens ``sim://left`` / ``sim://right`` with the twin's paper specs and
+anchors the paper telefunctioning preset at its own box and arm poses.  The
+setup file is therefore validated and every part of it that differs from what
+the task uses is listed as *not applied* before the run.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any, Optional
 
 import typer
 
-from ._common import footpad_errors
+from ._common import config_option, footpad_errors, load_config
+
+_CONFIG_EFFECT = ("Validated and compared with the task: the simulated task cannot take the file's specs, "
+                  "safety overrides or telefunctioning maps (TaskConfig has no such fields), so each part that "
+                  "differs from the task's paper defaults is listed as 'not applied'.")
+
+
+def setup_notes(setup: Any) -> list[str]:
+    """What of ``setup`` (a :class:`footpad.config.Setup`) the simulated task
+    uses, one line per part: specs, safety overrides, telefunctioning, sensor."""
+    from dataclasses import fields
+    from ..config import TelefunctioningConfig
+    from ..spec import PlatformSpec
+
+    notes = []
+    for side in ("left", "right"):
+        cfg = getattr(setup, side)
+        if cfg is None or cfg.spec is None or cfg.spec == PlatformSpec.paper(side):  # type: ignore[arg-type]
+            notes.append(f"{side} spec: the paper default (as in the task)")
+        else:
+            notes.append(f"{side} spec ({cfg.spec_source}): differs from the paper default -- not applied "
+                         "(the task's twins use the paper specs)")
+    from ..safety import SafetyConfig
+
+    defaults = SafetyConfig()
+    for side in ("left", "right"):
+        safety = setup.safety_config(side)
+        changed = [] if safety is None else [f.name for f in fields(safety)
+                                             if getattr(safety, f.name) != getattr(defaults, f.name)]
+        if not changed:
+            notes.append(f"{side} safety: no overrides (the task uses the spec-derived defaults)")
+        else:
+            notes.append(f"{side} safety: overrides {', '.join(changed)} -- not applied "
+                         "(the task's platforms use the spec-derived defaults)")
+    for side in ("left", "right"):
+        tele = setup.telefunctioning.get(side)
+        default = TelefunctioningConfig(side=side)
+        keys = ("preset", "scale", "gain", "rotation", "platform_origin", "robot_origin")
+        changed = [k for k in keys if tele is not None and getattr(tele, k) != getattr(default, k)]
+        if not changed:
+            notes.append(f"{side} telefunctioning: the paper preset (as in the task)")
+        else:
+            notes.append(f"{side} telefunctioning: sets {', '.join(changed)} -- not applied (the task anchors "
+                         "the paper preset at its own box and arm poses)")
+    if setup.sensor is not None:
+        notes.append(f"sensor: {setup.sensor.kind} at {setup.sensor.host}:{setup.sensor.port} -- not used "
+                     "(the task's right twin simulates its F/T sensor; noise: --noise)")
+    return notes
 
 
 def register(app: typer.Typer) -> None:
@@ -30,8 +85,12 @@ def demo(
     noise: float = typer.Option(0.0, "--noise", min=0.0, help="F/T force noise std of the right platform [N]."),
     passive: bool = typer.Option(False, "--passive", help="Use the energy-tank passive DS controller."),
     plot: bool = typer.Option(True, "--plot/--no-plot", help="Write the results figure."),
+    setup_file: Optional[Path] = config_option(_CONFIG_EFFECT),
 ) -> None:
-    """Run the paper's bipedal task in simulation and report its metrics."""
+    """Run the paper's bipedal task in simulation and report its metrics.
+
+    With --config the setup file is validated and its parts the simulated
+    task cannot take (specs, safety, telefunctioning, sensor) are listed."""
     from dataclasses import replace
 
     from rich.console import Console
@@ -40,6 +99,11 @@ def demo(
     from ..teleop.task import PHASE_NAMES, TaskConfig, plot_results, run_task
 
     console = Console()
+    setup = load_config(setup_file)
+    if setup is not None:
+        console.print(f"setup {setup_file}" + (f" ({setup.name})" if setup.name else "") + ":", markup=False)
+        for line in setup_notes(setup):
+            console.print(f"  {line}", markup=False, highlight=False)
     config = TaskConfig(duration_scale=duration, seed=seed, ft_noise=noise)
     if passive:
         config.controller = replace(config.controller, passive=True)

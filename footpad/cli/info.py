@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Optional
 
 import typer
 
-from ._common import footpad_errors
+from ._common import config_option, footpad_errors, load_config, setup_spec
 
 if TYPE_CHECKING:  # pragma: no cover
     from rich.console import Console
@@ -17,17 +17,23 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..spec import PlatformSpec
     from ..workspace import WorkspaceGrid, WorkspaceReport
 
-_SIDE_HELP = "Which paper platform: left or right (default right)."
+_SIDE_HELP = ("Which platform: left or right (default right; with --config the file's only platform, "
+              "required when it configures both).")
+_CONFIG_EFFECT = "Use the spec of its --side platform (file, inline table or paper default, with spec_overrides)."
 _SPEC_HELP = "A spec TOML file (see PlatformSpec.to_toml) instead of the paper defaults."
 _RES_HELP = "Finest voxel edge of the workspace volume, in m; levels 4h, 2h and h are computed."
 
 
-def _load(side: Optional[str], spec_file: Optional[Path]) -> "PlatformSpec":
+def _load(side: Optional[str], spec_file: Optional[Path], config: Optional[Path] = None) -> "PlatformSpec":
     from ..errors import SpecError
     from ..spec import PlatformSpec, load_spec
 
     if side is not None and side not in ("left", "right"):
         raise SpecError(f"--side: expected 'left' or 'right', got {side!r}")
+    if config is not None:
+        if spec_file is not None:
+            raise typer.BadParameter("give either --spec or --config, not both", param_hint="--spec/--config")
+        return setup_spec(load_config(config), side)  # type: ignore[no-any-return]
     if spec_file is None:
         return PlatformSpec.paper(side or "right")  # type: ignore[arg-type]
     spec = load_spec(spec_file)
@@ -131,14 +137,16 @@ def _console() -> "Console":
 def info(
     side: Optional[str] = typer.Option(None, "--side", help=_SIDE_HELP),
     spec_file: Optional[Path] = typer.Option(None, "--spec", help=_SPEC_HELP, dir_okay=False),
+    config: Optional[Path] = config_option(_CONFIG_EFFECT),
     resolution: float = typer.Option(0.002, "--resolution", help=_RES_HELP),
     workspace: bool = typer.Option(True, "--workspace/--no-workspace", help="Compute the workspace figures (about 1-2 s)."),
 ) -> None:
     """Print the platform spec table and its workspace figures.
 
     Geometry, joint ranges, ratings, sensor resolutions, drive and F/T sensor,
-    then the reachable tip volume and ranges."""
-    spec = _load(side, spec_file)
+    then the reachable tip volume and ranges.  With --config the spec of the
+    setup's --side platform is shown (opens no platform)."""
+    spec = _load(side, spec_file, config)
     console = _console()
     console.print(f"[bold]{spec.name or 'platform'}[/bold]: {spec.side} foot platform (SI units, q = d1, d2, theta, phi, psi)")
     for table in _spec_tables(spec):
@@ -199,16 +207,18 @@ def workspace(
     plot: Optional[Path] = typer.Option(None, "--plot", help="Write projections and slice areas of the volume to this image (PNG, PDF, SVG)."),
     side: Optional[str] = typer.Option(None, "--side", help=_SIDE_HELP),
     spec_file: Optional[Path] = typer.Option(None, "--spec", help=_SPEC_HELP, dir_okay=False),
+    config: Optional[Path] = config_option(_CONFIG_EFFECT),
     resolution: float = typer.Option(0.002, "--resolution", help=_RES_HELP),
 ) -> None:
     """Compute the reachable tip volume and print its figures (--plot draws it).
 
     The plot shows top, side and front projections and the area of the
-    horizontal slices."""
+    horizontal slices.  With --config the spec of the setup's --side
+    platform is used (opens no platform)."""
     from ..errors import CommandError
     from ..workspace import workspace_grid
 
-    spec = _load(side, spec_file)
+    spec = _load(side, spec_file, config)
     if plot is not None and plot.suffix.lower() not in (".png", ".pdf", ".svg"):
         raise CommandError(f"--plot: expected a .png, .pdf or .svg file name, got {plot.name!r}")
     report = _report(spec, resolution)

@@ -1,14 +1,19 @@
-"""``footpad home URL`` and ``footpad center URL``: the homing and centering
-procedures with a live progress display (rich) on the terminal."""
+"""``footpad home [URL]`` and ``footpad center [URL]``: the homing and
+centering procedures with a live progress display (rich) on the terminal.
+
+The platform is a URL, or the ``--side`` platform of a setup file
+(``--config FILE`` or ``$FOOTPAD_CONFIG``); it is opened with the setup's spec
+and safety overrides (:func:`footpad.config.resolve_target`)."""
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any, Optional
 
 import typer
 
-from ._common import footpad_errors
+from ._common import check_side, config_option, footpad_errors, require_platform, side_option
 
 _DEG = math.pi / 180.0
 
@@ -47,13 +52,32 @@ class _RichProgress:
         self.progress.update(self.task, completed=event.fraction, detail=f"t={event.t:5.2f}s  {detail}")
 
 
-def _open(url: str, spec: Optional[str]) -> Any:
+_URL_HELP = ("Platform URL, e.g. sim://right or stm32:/dev/footpad-right?side=right "
+             "(optional with --config / $FOOTPAD_CONFIG).")
+_CONFIG_EFFECT = ("Its --side platform is used when URL is omitted; its spec and safety overrides apply "
+                  "(also to an explicit URL equal to one in the file).")
+_SPEC_HELP = "Spec TOML file (default: the setup file's spec, else the backend's); wins over --config."
+
+
+def _open(url: Optional[str], spec: Optional[str], config: Optional[Path] = None,
+          side: Optional[str] = None) -> Any:
+    """Open the supervised platform of a procedure: ``url`` or the setup's
+    ``side`` platform, with the setup's spec (``spec``, a TOML path, wins) and
+    safety overrides."""
     import footpad
 
+    from ..config import resolve_target
+
+    require_platform(url, config)
+    check_side(side)
+    target, setup_spec, safety = resolve_target(url, config, side)
     kwargs: dict[str, Any] = {}
-    if spec:
-        kwargs["spec"] = footpad.load_spec(spec)
-    return footpad.open(url, **kwargs)
+    chosen = footpad.load_spec(spec) if spec else setup_spec
+    if chosen is not None:
+        kwargs["spec"] = chosen
+    if safety is not None:
+        kwargs["safety"] = safety
+    return footpad.open(target, **kwargs)
 
 
 def register(app: typer.Typer) -> None:
@@ -62,15 +86,18 @@ def register(app: typer.Typer) -> None:
     @app.command("home")
     @footpad_errors
     def home_cmd(
-        url: str = typer.Argument(..., help="platform URL, e.g. sim://right or stm32:/dev/ttyACM0"),
+        url: Optional[str] = typer.Argument(None, help=_URL_HELP),
         force: bool = typer.Option(False, "--force", help="full seek even if already homed"),
         verify: bool = typer.Option(False, "--verify", help="re-latch the switches of an already homed platform"),
         then_center: bool = typer.Option(False, "--center", help="center after homing"),
-        spec: Optional[str] = typer.Option(None, "--spec", help="spec TOML file (default: the backend's)"),
+        spec: Optional[str] = typer.Option(None, "--spec", help=_SPEC_HELP),
+        config: Optional[Path] = config_option(_CONFIG_EFFECT, env=True),
+        side: Optional[str] = side_option(),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress display"),
     ) -> None:
         """Home a platform (seek every limit switch) and print the per-axis report."""
-        with _open(url, spec) as platform:
+        with _open(url, spec, config, side) as platform:
+            url = platform.url
             with _RichProgress(f"homing {url}", quiet) as bar:
                 report = platform.home(force=force, verify=verify, progress=bar)
             typer.echo(str(report))
@@ -82,14 +109,16 @@ def register(app: typer.Typer) -> None:
     @app.command("center")
     @footpad_errors
     def center_cmd(
-        url: str = typer.Argument(..., help="platform URL, e.g. sim://right"),
+        url: Optional[str] = typer.Argument(None, help=_URL_HELP),
         target: Optional[str] = typer.Option(
             None, "--target", help="d1,d2,theta [m, m, deg] (default: the workspace centre)"),
         tolerance_mm: float = typer.Option(3.0, "--tolerance-mm", help="linear tolerance [mm]"),
         tolerance_deg: float = typer.Option(3.0, "--tolerance-deg", help="angular tolerance [deg]"),
         settle: float = typer.Option(0.5, "--settle", help="time within tolerance to finish [s]"),
         home_first: bool = typer.Option(True, "--home/--no-home", help="home first when not homed"),
-        spec: Optional[str] = typer.Option(None, "--spec", help="spec TOML file (default: the backend's)"),
+        spec: Optional[str] = typer.Option(None, "--spec", help=_SPEC_HELP),
+        config: Optional[Path] = config_option(_CONFIG_EFFECT, env=True),
+        side: Optional[str] = side_option(),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress display"),
     ) -> None:
         """Move a homed platform to the workspace centre (or --target) with a jerk-limited move."""
@@ -97,7 +126,8 @@ def register(app: typer.Typer) -> None:
 
         from ..errors import NotHomedError
 
-        with _open(url, spec) as platform:
+        with _open(url, spec, config, side) as platform:
+            url = platform.url
             tgt = None
             if target is not None:
                 try:

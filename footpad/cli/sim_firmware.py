@@ -2,6 +2,7 @@
 
     footpad sim firmware --side right --port pty
     footpad sim firmware --side left --port socket://127.0.0.1:7001
+    footpad sim firmware --config bench.toml --side right   # that side's spec
 
 prints the ``stm32:`` URL to open (``footpad.open(url)`` in another
 process) and runs until Ctrl-C.
@@ -10,11 +11,12 @@ process) and runs until Ctrl-C.
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from typing import Optional
 
 import typer
 
-from ._common import footpad_errors
+from ._common import config_option, footpad_errors, load_config, setup_spec
 
 
 def register(app: typer.Typer) -> None:
@@ -23,7 +25,10 @@ def register(app: typer.Typer) -> None:
     @app.command("firmware")
     @footpad_errors
     def firmware(
-        side: str = typer.Option("right", "--side", help="Platform side: right or left."),
+        side: Optional[str] = typer.Option(None, "--side", help="Platform side: right or left (default right; with "
+                                           "--config the file's only platform, required when it has both)."),
+        config: Optional[Path] = config_option("Emulate the --side platform with its spec (geometry, drive, "
+                                               "sensing, firmware map); the URL in the file is not used."),
         port: str = typer.Option("pty", "--port", help="'pty' or 'socket://127.0.0.1:PORT' (PORT 0 = any free)."),
         baud: int = typer.Option(230400, "--baud", help="UART baud rate the output is paced to (8N1)."),
         link: Optional[str] = typer.Option(None, "--link", help="Keep a symlink to the pty at this path "
@@ -44,7 +49,7 @@ def register(app: typer.Typer) -> None:
         from ..sim.serial_port import FirmwareServer
         from ..spec import PlatformSpec
 
-        if side not in ("right", "left"):
+        if side is not None and side not in ("right", "left"):
             raise typer.BadParameter(f"--side must be right or left, got {side!r}")
         if plant not in ("twin", "simple"):
             raise typer.BadParameter(f"--plant must be twin or simple, got {plant!r}")
@@ -54,16 +59,22 @@ def register(app: typer.Typer) -> None:
             raise typer.BadParameter("--stamp must be sync or monotonic")
         if not timer_scale > 0:
             raise typer.BadParameter("--timer-scale must be positive")
-        spec = PlatformSpec.paper(side)  # type: ignore[arg-type]
+        setup = load_config(config)
+        if setup is not None:
+            spec = setup_spec(setup, side)
+            side = spec.side
+        else:
+            side = side or "right"
+            spec = PlatformSpec.paper(side)  # type: ignore[arg-type]
         if plant == "twin":
             from ..sim.twin import Twin
 
             the_plant = Twin(spec)
         else:
             the_plant = SimplePlant(spec)  # type: ignore[assignment]
-        config = FirmwareConfig(baud=baud, boot_state=gen1.STATE_CODES[boot_state], timer_scale=timer_scale,
+        fw_config = FirmwareConfig(baud=baud, boot_state=gen1.STATE_CODES[boot_state], timer_scale=timer_scale,
                                 stamp=stamp)
-        fw = VirtualFirmware(the_plant, spec, config=config)
+        fw = VirtualFirmware(the_plant, spec, config=fw_config)
         try:
             server = FirmwareServer(fw, port, baud=baud, link=link)
         except OSError as exc:
@@ -74,6 +85,9 @@ def register(app: typer.Typer) -> None:
             typer.echo(server.platform_url() + ("" if baud == 230400 else f"&baud={baud}"))
             typer.echo(f"virtual {side} firmware ({plant} plant, {baud} baud) on {server.url}; Ctrl-C to stop",
                        err=True)
+            if setup is not None:
+                typer.echo(f"spec: {spec.name or spec.side} ({setup.platform(side).spec_source}) from {config}",
+                           err=True)
             deadline = time.monotonic() + duration if duration > 0 else None
             try:
                 while deadline is None or time.monotonic() < deadline:

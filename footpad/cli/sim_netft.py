@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import math
 import time
+from pathlib import Path
 from typing import Optional
 
 import typer
 
-from ._common import footpad_errors
+from ._common import config_option, footpad_errors, load_config
 
 
 def test_wrench(t0: float | None = None):  # type: ignore[no-untyped-def]
@@ -30,18 +31,34 @@ def register(app: typer.Typer) -> None:
     @app.command("netft")
     @footpad_errors
     def netft(
-        port: int = typer.Option(49152, "--port", help="RDT UDP port (0 = pick a free one)."),
+        port: Optional[int] = typer.Option(None, "--port", help="RDT UDP port (0 = pick a free one; default: the "
+                                           "--config sensor's port, else 49152)."),
         cal_port: int = typer.Option(49151, "--cal-port", help="READCALINFO TCP port (0 = pick a free one)."),
         http_port: Optional[int] = typer.Option(None, "--http-port", help="Serve netftapi2.xml on this TCP port."),
         host: str = typer.Option("127.0.0.1", "--host", help="Bind address (loopback by default)."),
-        rate: float = typer.Option(7000.0, "--rate", help="RDT output rate [Hz], at most the internal 7000 Hz."),
+        rate: Optional[float] = typer.Option(None, "--rate", help="RDT output rate [Hz], at most the internal 7000 Hz "
+                                             "(default: the --config sensor's rate, else 7000)."),
         buffer_size: int = typer.Option(1, "--buffer", help="Records per datagram in buffered mode (1..40)."),
         duration: float = typer.Option(0.0, "--duration", help="Stop after this many seconds (0 = until Ctrl-C).",
                                        hidden=True),
+        config: Optional[Path] = config_option("Emulate its [sensor] box: its UDP port and streaming rate (explicit "
+                                               "--port/--rate win); the box still binds --host (loopback), not "
+                                               "the sensor's host address."),
     ) -> None:
         """Run an emulated Net F/T box (RDT on UDP, READCALINFO on TCP) until Ctrl-C."""
+        from ..config import ConfigError
         from ..errors import LinkError
         from ..sim.netft_box import NetFTBox
+
+        setup = load_config(config)
+        if setup is not None:
+            if setup.sensor is None:
+                raise ConfigError(f"{config} has no [sensor] table; add one (kind = \"netft\", host, port) "
+                                  "or drop --config")
+            port = setup.sensor.port if port is None else port
+            rate = setup.sensor.rate if rate is None else rate
+        port = 49152 if port is None else port
+        rate = 7000.0 if rate is None else rate
 
         if not 0 < rate <= 7000.0:
             raise typer.BadParameter(f"--rate must be in (0, 7000] Hz, got {rate}")

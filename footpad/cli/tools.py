@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any, Optional
 
 import typer
 
-from ._common import footpad_errors
+from ._common import check_side, config_option, footpad_errors, load_config, require_platform, side_option
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..platform import Platform
@@ -30,8 +30,9 @@ if TYPE_CHECKING:  # pragma: no cover
 JOINTS = ("d1", "d2", "theta", "phi", "psi")
 _UNITS = ("m", "m", "rad", "rad", "rad")
 
-ConfigOpt = typer.Option(None, "--config", "-c", help="Setup TOML (see docs/cli.md); its platform is used when URL is omitted. Default: $FOOTPAD_CONFIG.")
-SideOpt = typer.Option(None, "--side", help="Which platform of --config: left or right (needed when it has both).")
+ConfigOpt = config_option("Its --side platform (spec included) is used when URL is omitted.", env=True)
+SideOpt = side_option()
+_NO_PLATFORM = "This command opens no platform: the file is only validated (accepted for uniformity)."
 
 
 def _open(url: Optional[str], config: Optional[Path], side: Optional[str], *, observe_only: bool = False) -> "Platform":
@@ -42,14 +43,11 @@ def _open(url: Optional[str], config: Optional[Path], side: Optional[str], *, ob
     watchdog would otherwise latch a fault on a device that reports an effort
     mode (e.g. a firmware homing itself after power-up) merely because this
     tool sends no commands.  ``close()`` still writes zero effort."""
-    from ..config import ENV_VAR, resolve_target
+    from ..config import resolve_target
     from ..registry import open_platform
 
-    if not url and config is None and not os.environ.get(ENV_VAR):
-        raise typer.BadParameter("give a platform URL (e.g. sim://right?homed=1) or --config SETUP.toml",
-                                 param_hint="URL")
-    if side is not None and side not in ("left", "right"):
-        raise typer.BadParameter(f"--side must be left or right, not {side!r}", param_hint="--side")
+    require_platform(url, config)
+    check_side(side)
     target, spec, safety = resolve_target(url, config, side)
     if observe_only:
         return open_platform(target, spec=spec, supervise=False)
@@ -184,7 +182,7 @@ def list_devices(
     baud: int = typer.Option(230400, "--baud", help="Baud rate for probing (the first-generation firmware uses 230400)."),
     timeout: float = typer.Option(1.5, "--timeout", help="Seconds to wait for each port's answer."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object per device instead of a table."),
-    config: Optional[Path] = typer.Option(None, "--config", "-c", help="Setup TOML: also probe its stm32: ports and its [sensor] box."),
+    config: Optional[Path] = config_option("Also probe its stm32: ports and its [sensor] box."),
 ) -> None:
     """Find platforms and Net F/T boxes; print the URL to use for each.
 
@@ -299,9 +297,7 @@ def _open_many(urls: list[str], config: Optional[Path], side: Optional[str]) -> 
     if urls:
         targets = [resolve_target(u, config, side)[:2] for u in urls]
     else:
-        if config is None and not os.environ.get(ENV_VAR):
-            raise typer.BadParameter("give a platform URL (e.g. sim://right?homed=1) or --config SETUP.toml",
-                                     param_hint="URL")
+        require_platform(None, config)
         setup = load_setup(config if config is not None else os.environ[ENV_VAR])
         cfgs = [setup.platform(side)] if side is not None else [setup.platform(s) for s in setup.sides]
         if not cfgs:
@@ -324,8 +320,8 @@ def _open_many(urls: list[str], config: Optional[Path], side: Optional[str]) -> 
 def record(
     url: Optional[list[str]] = typer.Argument(None, help="Platform URL, or a left and a right URL (or use --config)."),
     out: Path = typer.Option(..., "--out", "-o", help="MCAP file to write (e.g. run.mcap)."),
-    config: Optional[Path] = ConfigOpt,
-    side: Optional[str] = typer.Option(None, "--side", help="Record only this platform of --config (default: every platform it names)."),
+    config: Optional[Path] = config_option("Its platforms (specs included) are recorded when URL is omitted.", env=True),
+    side: Optional[str] = side_option("Record only this platform of --config (default: every platform it names)."),
     duration: float = typer.Option(10.0, "--duration", "-d", min=0.0, help="Seconds to record."),
     rate: float = typer.Option(1000.0, "--rate", "-r", min=1.0, help="Poll rate for wall-clock backends [Hz] (a twin records every control step)."),
 ) -> None:
@@ -338,8 +334,7 @@ def record(
 
     from ..recording import Recorder
 
-    if side is not None and side not in ("left", "right"):
-        raise typer.BadParameter(f"--side must be left or right, not {side!r}", param_hint="--side")
+    check_side(side)
     with contextlib.ExitStack() as stack:
         platforms = [stack.enter_context(p) for p in _open_many(list(url or []), config, side)]
         meta = {"url": " ".join(p.url for p in platforms), "side": ",".join(p.spec.side for p in platforms),
@@ -398,12 +393,16 @@ def replay(
     plot: Optional[Path] = typer.Option(None, "--plot", help="Also render the main signals to this PNG."),
     rows: int = typer.Option(20, "--rows", "-n", min=0, help="State rows to print (evenly spaced; 0 = every sample)."),
     as_json: bool = typer.Option(False, "--json", help="Print every message as one JSON line (in recorded order)."),
+    config: Optional[Path] = config_option(_NO_PLATFORM + " The recording carries its own specs."),
 ) -> None:
     """Print (or plot) a recording.
 
     Shows a per-channel summary and a table of states, or every message as
-    JSON lines with --json; --plot renders the main signals to a PNG."""
+    JSON lines with --json; --plot renders the main signals to a PNG.  Opens
+    no platform (--config is only validated)."""
     from ..recording import read_recording, recording_info
+
+    load_config(config)
 
     info = recording_info(file)
     samples = list(read_recording(file))
@@ -527,11 +526,14 @@ def plot_recording(path: Path, out: Path) -> Path:
 def plot(
     file: Path = typer.Argument(..., help="A recording (MCAP)."),
     out: Path = typer.Option(..., "--out", "-o", help="PNG to write."),
+    config: Optional[Path] = config_option(_NO_PLATFORM + " The recording carries its own specs."),
 ) -> None:
     """Plot a recording's main signals to a PNG.
 
     Joint positions, tip, applied and requested effort, and wrench, per side
-    (matplotlib, no display needed)."""
+    (matplotlib, no display needed).  Opens no platform (--config is only
+    validated)."""
+    load_config(config)
     plot_recording(file, out)
     typer.echo(f"plot written to {out}")
 
@@ -546,16 +548,29 @@ def udev(
     group: str = typer.Option("dialout", "--group", "-g", help="Group given read/write access (MODE 0660); see docs/cli.md."),
     native_cdc: bool = typer.Option(False, "--native-cdc", help="Boards enumerate as STM32 native USB CDC (0483:5740) instead of the ST-Link VCP (0483:374b)."),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="Write the rules to this file instead of stdout."),
+    config: Optional[Path] = config_option("Take the boards' serials from its usb_serial keys ([left] / [right]); "
+                                           "--left / --right win. Opens no platform."),
 ) -> None:
     """Print udev rules for stable /dev/footpad-left and /dev/footpad-right.
 
-    Boards are matched by USB serial number; access is MODE 0660 for one group
-    (never world-writable).  The rules go to stdout (or --out), the install
-    commands to stderr."""
+    Boards are matched by USB serial number (--left/--right, or the
+    usb_serial keys of a --config setup file); access is MODE 0660 for one
+    group (never world-writable).  The rules go to stdout (or --out), the
+    install commands to stderr."""
     from ..udev import NATIVE_CDC, RULES_FILENAME, STLINK_VCP, install_commands, render_rules
 
+    setup = load_config(config)
+    if setup is not None:
+        for name in setup.sides:
+            serial = setup.platform(name).usb_serial
+            if name == "left" and left is None:
+                left = serial
+            elif name == "right" and right is None:
+                right = serial
     if left is None and right is None:
-        raise typer.BadParameter("give --left SERIAL and/or --right SERIAL (serials: `footpad list`)", param_hint="--left/--right")
+        where = (f"; {config} has no usb_serial key in [left] or [right]" if setup is not None else "")
+        raise typer.BadParameter("give --left SERIAL and/or --right SERIAL (serials: `footpad list`)" + where,
+                                 param_hint="--left/--right")
     ids = NATIVE_CDC if native_cdc else STLINK_VCP
     text = render_rules(left, right, group=group, vendor_id=ids[0], product_id=ids[1])
     if out is not None:
@@ -590,12 +605,16 @@ def bench(
     full: bool = typer.Option(False, "--full", help="Full runs instead of --quick."),
     list_only: bool = typer.Option(False, "--list", help="List the scripts and exit."),
     timeout: float = typer.Option(600.0, "--timeout", min=1.0, help="Seconds allowed per script."),
+    config: Optional[Path] = config_option(_NO_PLATFORM + " The scripts run on their own twins."),
 ) -> None:
     """Run the benchmark scripts and print their tables.
 
     Runs every benchmarks/*.py with --quick (unless --full).  Exit 1 when a
-    script fails or times out."""
+    script fails or times out.  Opens no platform (--config is only
+    validated)."""
     from ..errors import FootpadError
+
+    load_config(config)
 
     folder = directory or _default_bench_dir()
     if not folder.is_dir():

@@ -400,9 +400,9 @@ class EsconGroup:
         return out
 
     def status(self) -> dict[int, EsconStatus]:
-        """Read ready and monitor inputs (one request each) and decode."""
+        """Read ready and monitor inputs (:meth:`IOModule.read_inputs`: one
+        request per kind, or one in all) and decode."""
         self.io.refresh()
         ready, mon = self.input_channels()
-        d = dict(zip(ready, self.io.read_digital(ready))) if ready else {}
-        a = dict(zip(mon, self.io.read_analog(mon))) if mon else {}
-        return self.decode(d, a)
+        dvals, avals = self.io.read_inputs(ready, mon)
+        return self.decode(dict(zip(ready, dvals)), dict(zip(mon, avals)))

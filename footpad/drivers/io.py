@@ -63,6 +63,14 @@ class IOModule(abc.ABC):
     def read_digital(self, channels: Sequence[int]) -> list[bool]:
         """Digital input levels of ``channels``, in that order."""
 
+    def read_inputs(self, digital: Sequence[int], analog: Sequence[int]) -> tuple[list[bool], list[float]]:
+        """Levels of the ``digital`` inputs and volts [V] of the ``analog``
+        inputs of one cycle, each in the order asked (empty lists ask
+        nothing).  Transports that can fetch both kinds in one request
+        override this; the default is :meth:`read_digital` + :meth:`read_analog`."""
+        return (self.read_digital(digital) if digital else [],
+                self.read_analog(analog) if analog else [])
+
     def write_pwm(self, values: Mapping[int, float]) -> None:
         """Set PWM outputs ``{channel: duty 0..1}`` (modules that have them)."""
         raise DeviceError(f"{type(self).__name__} has no PWM outputs; use set_value = 'analog'")

@@ -19,6 +19,13 @@ analog inputs      input registers     ``analog_in_address + channel``;
                    (fc 4)              int16 like the outputs
 =================  ==================  ====================================
 
+Couplers that also map their digital inputs into the input-register table
+(16 per register, channel 0 = bit 0 of the first) are described with
+``digital_in_register`` (the first such register; -1, the default, means
+discrete inputs): :meth:`ModbusIO.read_inputs` then fetches the digital and
+analog inputs of a cycle with one fc 4 request when their registers span at
+most 125.
+
 Each bulk call is one request covering the lowest to highest channel asked
 for (writes: one request per contiguous run).  Replies are checked: an
 exception reply or a reply of the wrong length raises
@@ -47,6 +54,9 @@ class ModbusLayout:
     digital_out_address: int = 0  #: first coil
     digital_in_address: int = 0  #: first discrete input
     analog_in_address: int = 0  #: first input register
+    #: first input register of the digital inputs packed 16 per register
+    #: (channel 0 = bit 0); -1: the digital inputs are discrete inputs (fc 2)
+    digital_in_register: int = -1
     full_scale_volts: float = 10.0  #: [V] coded as +-full_scale_count
     full_scale_count: int = 32767  #: register value at +full_scale_volts (int16 two's complement)
     pwm_resolution: int = 1000  #: register value at 100 % duty
@@ -61,6 +71,14 @@ class ModbusLayout:
         for name in ("analog_out_address", "pwm_address", "digital_out_address", "digital_in_address", "analog_in_address"):
             if not 0 <= getattr(self, name) <= 0xFFFF:
                 raise CommandError(f"Modbus {name} must be 0..65535, got {getattr(self, name)}")
+        if not -1 <= self.digital_in_register <= 0xFFFF:
+            raise CommandError(f"Modbus digital_in_register must be -1 (discrete inputs) or 0..65535, "
+                               f"got {self.digital_in_register}")
+
+    @property
+    def packed_digital_inputs(self) -> bool:
+        """True when the digital inputs are read as packed input registers."""
+        return self.digital_in_register >= 0
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "ModbusLayout":
@@ -125,6 +143,9 @@ def check_reply(reply: Any, kind: str, count: int) -> list[Any]:
     if kind == "registers" and not all(isinstance(v, int) and 0 <= v <= 0xFFFF for v in out):
         raise ProtocolError(f"reply registers out of 16-bit range: {out}")
     return out
+
+
+MAX_READ_REGISTERS = 125  #: Modbus limit of one fc 3 / fc 4 request
 
 
 def _runs(channels: Sequence[int]) -> list[tuple[int, int]]:
@@ -266,8 +287,34 @@ class ModbusIO(IOModule):
         if not channels:
             return []
         lo, n = self._read_span(channels)
+        if self.layout.packed_digital_inputs:
+            first, last = lo // 16, (lo + n - 1) // 16
+            regs = self._call("read_input_registers", "registers", last - first + 1,
+                              address=self.layout.digital_in_register + first, count=last - first + 1)
+            return [bool(regs[ch // 16 - first] >> (ch % 16) & 1) for ch in channels]
         bits = self._call("read_discrete_inputs", "bits", n, address=self.layout.digital_in_address + lo, count=n)
         return [bool(bits[ch - lo]) for ch in channels]
+
+    def read_inputs(self, digital: Sequence[int], analog: Sequence[int]) -> tuple[list[bool], list[float]]:
+        """Digital levels and analog volts of a cycle.  With
+        ``layout.digital_in_register`` set and all the registers within 125
+        of each other this is one fc 4 request; otherwise one request per
+        kind (fc 2 or the packed registers, and fc 4)."""
+        lay = self.layout
+        if not (lay.packed_digital_inputs and digital and analog):
+            return (self.read_digital(digital) if digital else [],
+                    self.read_analog(analog) if analog else [])
+        self._read_span(list(digital) + list(analog))  # rejects negative channels
+        d_regs = [lay.digital_in_register + ch // 16 for ch in digital]
+        a_regs = [lay.analog_in_address + ch for ch in analog]
+        lo = min(min(d_regs), min(a_regs))
+        n = max(max(d_regs), max(a_regs)) - lo + 1
+        if n > MAX_READ_REGISTERS:
+            return self.read_digital(digital), self.read_analog(analog)
+        regs = self._call("read_input_registers", "registers", n, address=lo, count=n)
+        levels = [bool(regs[r - lo] >> (ch % 16) & 1) for r, ch in zip(d_regs, digital)]
+        volts = [lay.register_to_volts(regs[r - lo]) for r in a_regs]
+        return levels, volts
 
     def read_analog_outputs(self, channels: Sequence[int]) -> list[float]:
         """Read back analog outputs [V] (holding registers)."""

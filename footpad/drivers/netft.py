@@ -35,7 +35,7 @@ import struct
 import threading
 import time
 from dataclasses import dataclass
-from typing import Iterable, NamedTuple, Sequence
+from typing import Callable, Iterable, NamedTuple, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -85,6 +85,11 @@ MAX_RECORDS_PER_DATAGRAM = 40
 _U32 = 0xFFFFFFFF
 
 
+def _count_property(axis: int, doc: str) -> property:
+    """A read-only property returning ``self.counts[axis]`` (one axis of an :class:`RdtRecord`)."""
+    return property(lambda self: self.counts[axis], doc=doc)
+
+
 class RdtRecord(NamedTuple):
     """One RDT record as sent by the box (counts, not SI)."""
 
@@ -93,35 +98,12 @@ class RdtRecord(NamedTuple):
     status: int  #: status word, 0 = healthy
     counts: tuple[int, int, int, int, int, int]  #: Fx Fy Fz Tx Ty Tz [counts]
 
-    @property
-    def fx(self) -> int:
-        """Fx [counts]."""
-        return self.counts[0]
-
-    @property
-    def fy(self) -> int:
-        """Fy [counts]."""
-        return self.counts[1]
-
-    @property
-    def fz(self) -> int:
-        """Fz [counts]."""
-        return self.counts[2]
-
-    @property
-    def tx(self) -> int:
-        """Tx [counts]."""
-        return self.counts[3]
-
-    @property
-    def ty(self) -> int:
-        """Ty [counts]."""
-        return self.counts[4]
-
-    @property
-    def tz(self) -> int:
-        """Tz [counts]."""
-        return self.counts[5]
+    fx = _count_property(0, "Fx [counts].")
+    fy = _count_property(1, "Fy [counts].")
+    fz = _count_property(2, "Fz [counts].")
+    tx = _count_property(3, "Tx [counts].")
+    ty = _count_property(4, "Ty [counts].")
+    tz = _count_property(5, "Tz [counts].")
 
 
 def encode_request(command: int, sample_count: int = 0) -> bytes:
@@ -292,7 +274,7 @@ class NetFT:
             else:
                 calinfo = read_calinfo_http(host, http_port, timeout=timeout)
         self._cal = calinfo
-        self._tool = tool if tool is not None else ToolTransform.identity()
+        self.set_tool(tool)
         self._full_scale: NDArray[np.float64] | None = None
         self._sat_counts: tuple[float, ...] | None = None
         self._sat_fraction = float(saturation_fraction)
@@ -414,8 +396,7 @@ class NetFT:
         # the running receiver adds its whole thread CPU time when it ends: offset it
         t = getattr(self, "_thread", None)
         self._cpu = -self._cpu_live() if t is not None and t.is_alive() else 0.0
-        self._faulted = False
-        self._saturated_flag = False
+        self.clear_fault()
 
     def clear_fault(self) -> None:
         """Clear the fault and saturation latches (counters are kept)."""
@@ -512,9 +493,7 @@ class NetFT:
         """
         if self._streaming:
             raise StateError("single() is not available while streaming; read() returns the latest sample")
-        self._drain_socket(0.0)
-        self._reset_sequence()
-        self._send(CMD_START_REALTIME, 1)
+        self._request_samples(1)
         if not self._receive_sync(1, timeout):
             raise LinkError(f"no RDT sample from {self.host}:{self.port} within {timeout or self.timeout} s")
         return self._sample()
@@ -538,15 +517,7 @@ class NetFT:
             if self._records_seen < want:
                 deadline = time.monotonic() + tmo
                 with self._cond:
-                    self._waiting += 1
-                    try:
-                        while self._records_seen < want and self._streaming:
-                            left = deadline - time.monotonic()
-                            if left <= 0:
-                                break
-                            self._cond.wait(min(left, self._poll))
-                    finally:
-                        self._waiting -= 1
+                    self._wait_stream(lambda: self._records_seen >= want, deadline)
                 if self._records_seen < want:
                     raise LinkError(f"no RDT sample from {self.host}:{self.port} within {tmo} s while streaming")
             s = self._sample()
@@ -571,23 +542,14 @@ class NetFT:
         if self._streaming:
             with self._cond:
                 self._tare_job = job
-                self._waiting += 1
-                deadline = time.monotonic() + tmo
                 try:
-                    while job[1] > 0 and self._streaming:
-                        left = deadline - time.monotonic()
-                        if left <= 0:
-                            break
-                        self._cond.wait(min(left, self._poll))
+                    self._wait_stream(lambda: job[1] <= 0, time.monotonic() + tmo)
                 finally:
-                    self._waiting -= 1
                     self._tare_job = None
         else:
-            self._drain_socket(0.0)
-            self._reset_sequence()
             self._tare_job = job
             try:
-                self._send(CMD_START_REALTIME, n)
+                self._request_samples(n)
                 self._receive_sync(n, tmo)
             finally:
                 self._tare_job = None
@@ -636,6 +598,24 @@ class NetFT:
         counts = rec[3:]
         return WrenchSample(t=t, wrench=self.to_wrench(counts), rdt_sequence=rec[0], ft_sequence=rec[1],
                             status=rec[2], counts=tuple(counts), saturated=sat)
+
+    def _request_samples(self, n: int) -> None:
+        """Discard queued datagrams, restart sequence tracking, ask the box for ``n`` real-time records."""
+        self._drain_socket(0.0)
+        self._reset_sequence()
+        self._send(CMD_START_REALTIME, n)
+
+    def _wait_stream(self, done: Callable[[], bool], deadline: float) -> None:
+        """Wait (holding ``self._cond``) until ``done()``, the stream stops, or ``time.monotonic()`` passes ``deadline``."""
+        self._waiting += 1
+        try:
+            while not done() and self._streaming:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    break
+                self._cond.wait(min(left, self._poll))
+        finally:
+            self._waiting -= 1
 
     def _reset_sequence(self) -> None:
         self._last_ft: int | None = None

@@ -403,6 +403,10 @@ class RosserialSession:
         """Publish to the device subscriber ``topic_name`` (TopicInfo on topic 1)."""
         self._pubs[topic_name] = _Pub(topic_name, msg)
 
+    def _entries(self) -> list[_Sub | _Pub]:
+        """Every declared topic: device publishers, then device subscribers."""
+        return [*self._subs.values(), *self._pubs.values()]
+
     def topic_ids(self) -> dict[str, int | None]:
         """Negotiated ids by topic name (None = not negotiated yet)."""
         out: dict[str, int | None] = {n: s.topic_id for n, s in self._subs.items()}
@@ -526,7 +530,7 @@ class RosserialSession:
     def _request_topics(self, now: float) -> None:
         self._last_request = now
         if not self._configured:
-            for e in list(self._subs.values()) + list(self._pubs.values()):
+            for e in self._entries():
                 e.seen = False
         self.stats.topic_requests += 1
         try:
@@ -677,7 +681,7 @@ class RosserialSession:
             self._by_id[info.topic_id] = entry
         entry.topic_id = info.topic_id
         entry.seen = True
-        entries = list(self._subs.values()) + list(self._pubs.values())
+        entries = self._entries()
         if all(e.seen for e in entries):
             for e in entries:
                 e.seen = False

@@ -282,6 +282,7 @@ class JointSensors:
         self.dt = float(dt)
         self.alpha = float(velocity_alpha)
         self._inv_dt = 1.0 / self.dt
+        self.version = 0  #: +1 whenever :meth:`measured`, :meth:`velocity` or :meth:`homed` may change
         self._x: list[float] = self.read(q0).tolist()
         self._v: list[float] = [0.0] * N_JOINTS
         self._plan: list[tuple[float, ...]] = []
@@ -336,6 +337,7 @@ class JointSensors:
             v[i] += alpha * ((xi - x_prev[i]) * inv - v[i])
             x.append(xi)
         self._x = x
+        self.version += 1
 
     def measured(self) -> NDArray[np.float64]:
         """Measured joint positions (5,) of the last :meth:`sample` [m, rad]."""
@@ -360,5 +362,6 @@ class JointSensors:
                 f"reference one of the actuated joints {[i for i, e in enumerate(self.encoders) if e is not None]}"
             )
         enc.reference(q_true, position)
+        self.version += 1
         self._replan()
         self._x[axis] = enc.read(q_true)

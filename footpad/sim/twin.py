@@ -118,6 +118,7 @@ class Twin:
         self._pre_step: list[Callable[["Twin"], None]] = []
         self._t = 0.0
         self._steps = 0
+        self._version = 0
 
         s = self.spec
         self._max = np.asarray(s.max_effort(), dtype=float)
@@ -233,6 +234,13 @@ class Twin:
         return self._steps
 
     @property
+    def version(self) -> int:
+        """A counter that changes whenever what the twin reports may have
+        changed (:meth:`step`, :meth:`apply_effort`, :meth:`reset`,
+        :meth:`close`): equal values mean equal readings (lets callers cache)."""
+        return self._version
+
+    @property
     def q(self) -> NDArray[np.float64]:
         """True joint positions (5,) [m, m, rad, rad, rad] (copy)."""
         return np.array(self._ql)
@@ -299,6 +307,7 @@ class Twin:
                 sat.append(False)
         self._applied_l = out
         self._saturated_l = sat
+        self._version += 1
         return np.array(out)
 
     # ------------------------------------------------------------------- time
@@ -347,6 +356,7 @@ class Twin:
             self._ql = [st[0] for st in states]
             self._dq_l = dq
         self._steps += n
+        self._version += 1
 
     def _true(self) -> NDArray[np.float64]:
         """The true wrench (6,) at the sensor origin, built when asked."""
@@ -441,10 +451,12 @@ class Twin:
         self._foot_force = (0.0, 0.0, 0.0)
         self._wrench_active = False
         self._wrench_version += 1
+        self._version += 1
 
     def close(self) -> None:
         """Zero the effort and disconnect the physics client.  Idempotent."""
         self._applied_l = [0.0] * N_JOINTS
+        self._version = getattr(self, "_version", 0) + 1
         if self._cid >= 0:
             cid, self._cid = self._cid, -1
             try:

@@ -166,12 +166,9 @@ def smooth_rise(val: float, lo: float, hi: float) -> float:
 
 
 def smooth_fall(val: float, hi: float, lo: float) -> float:
-    """1 below ``hi``, 0 from ``lo`` on (``lo >= hi``), a half sine in between."""
-    if val >= lo:
-        return 0.0
-    if val < hi:
-        return 1.0
-    return 0.5 + 0.5 * math.sin(math.pi * (val - lo) / (lo - hi) - 0.5 * math.pi)
+    """1 below ``hi``, 0 from ``lo`` on (``lo >= hi``), a half sine in between
+    (the mirror image of :func:`smooth_rise` over the same interval)."""
+    return 1.0 - smooth_rise(val, hi, lo)
 
 
 @dataclass

@@ -1,0 +1,47 @@
+"""Fixtures shared by several test files."""
+
+from __future__ import annotations
+
+from contextlib import contextmanager
+from typing import Any, Callable, ContextManager, Iterator
+
+import pytest
+
+
+@contextmanager
+def _serve_firmware(port: str = "pty", *, plant: str = "simple", side: str = "right", link: Any = None,
+                    profile: Any = None, q0: Any = None, **cfg: Any) -> Iterator[Any]:
+    """Serve a :class:`~footpad.sim.firmware.VirtualFirmware` on ``port`` ("pty", "socket://host:port", ...).
+
+    ``plant`` is ``"simple"`` (:class:`~footpad.sim.firmware.SimplePlant`, light numpy) or ``"twin"``
+    (the physics :class:`~footpad.sim.twin.Twin`), started at ``q0`` [m, rad]; ``cfg`` are
+    :class:`~footpad.sim.firmware.FirmwareConfig` fields; ``profile`` defaults to ``gen1.GEN1``.
+    Yields the started :class:`~footpad.sim.serial_port.FirmwareServer` (``.firmware``,
+    ``.firmware.plant``, ``.url``); on exit the server stops, then the plant is closed."""
+    from footpad.drivers import gen1
+    from footpad.sim.firmware import FirmwareConfig, SimplePlant, VirtualFirmware
+    from footpad.sim.serial_port import FirmwareServer
+    from footpad.spec import PlatformSpec
+
+    spec = PlatformSpec.paper(side)
+    if plant == "twin":
+        from footpad.sim.twin import Twin
+
+        model: Any = Twin(spec, q0=q0)
+    else:
+        model = SimplePlant(spec, q0=q0)
+    fw = VirtualFirmware(model, spec, config=FirmwareConfig(**cfg), profile=profile or gen1.GEN1)
+    srv = FirmwareServer(fw, port, link=link).start()
+    try:
+        yield srv
+    finally:
+        srv.stop()
+        if hasattr(model, "close"):
+            model.close()
+
+
+@pytest.fixture
+def firmware() -> Callable[..., ContextManager[Any]]:
+    """The virtual firmware on a port, as a context manager factory:
+    ``with firmware("pty", plant="twin", boot_state=2) as srv: ...`` (see :func:`_serve_firmware`)."""
+    return _serve_firmware
