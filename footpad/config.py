@@ -477,8 +477,11 @@ def resolve_target(
 ) -> tuple[str, PlatformSpec | None, Any]:
     """What a CLI command should open: ``(url, spec, safety)``.
 
-    An explicit ``url`` wins (spec and safety then come from the setup file
-    only when one is given and its platform has that URL).  Without a URL the
+    An explicit ``url`` wins.  With a setup file as well, a platform of the
+    file with that exact URL gives its spec and safety overrides; any other
+    URL gets the backend's default spec (None) and the file's common
+    ``[safety]`` keys (plus ``[safety.<side>]`` when ``side`` is given), so
+    the bench's safety settings are not dropped.  Without a URL the
     platform of ``side`` in the setup file ``config`` (or in the file named by
     ``$FOOTPAD_CONFIG``) is used.  Neither -> :class:`ConfigError` saying what
     to pass."""

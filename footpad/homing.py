@@ -111,6 +111,7 @@ class HomingReport:
 
     @property
     def ok(self) -> bool:
+        """True when every axis found its switch."""
         return all(a.found for a in self.axes)
 
     def __str__(self) -> str:

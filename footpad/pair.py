@@ -21,6 +21,7 @@ class PairState:
 
     @property
     def skew(self) -> float:
+        """``|left.t - right.t|`` [s] (each on its own platform clock)."""
         return abs(self.left.t - self.right.t)
 
 
@@ -33,6 +34,7 @@ class PlatformPair:
         self.right = right
 
     def __iter__(self):  # type: ignore[no-untyped-def]
+        """``left, right = pair``."""
         return iter((self.left, self.right))
 
     def read(self) -> PairState:
@@ -40,25 +42,38 @@ class PlatformPair:
         return PairState(left=self.left.read(), right=self.right.read())
 
     def command_effort(self, left: ArrayLike, right: ArrayLike) -> None:
+        """Joint efforts (5,) [N, Nm] for each platform (see :meth:`Platform.command_effort`)."""
         self.left.command_effort(left)
         self.right.command_effort(right)
 
     def command_force(self, left: ArrayLike, right: ArrayLike, **kw: Any) -> None:
+        """Tip forces (3,) [N, Sigma_0 of each platform] (see :meth:`Platform.command_force`)."""
         self.left.command_force(left, **kw)
         self.right.command_force(right, **kw)
 
     def enable(self) -> None:
+        """Enable both, or neither: when the right one refuses, the left one
+        is disabled again before the error propagates."""
         self.left.enable()
-        self.right.enable()
+        try:
+            self.right.enable()
+        except BaseException:
+            self.left.disable()
+            raise
 
     def disable(self) -> None:
-        self.left.disable()
-        self.right.disable()
+        """Disable both (zero effort), the right one even if the left one fails."""
+        try:
+            self.left.disable()
+        finally:
+            self.right.disable()
 
     def home(self, **kw: Any) -> tuple[Any, Any]:
+        """Home left, then right (see :func:`footpad.homing.home`); the two reports."""
         return self.left.home(**kw), self.right.home(**kw)
 
     def center(self, **kw: Any) -> tuple[Any, Any]:
+        """Center left, then right (see :func:`footpad.homing.center`); the two reports."""
         return self.left.center(**kw), self.right.center(**kw)
 
     def step(self) -> None:

@@ -135,14 +135,18 @@ class Platform(abc.ABC):
 
     @property
     def mode(self) -> Mode:
+        """The lifecycle mode (see the module docstring)."""
         return self._mode
 
     @property
     def closed(self) -> bool:
+        """True after :meth:`close` (mode ``CLOSED``)."""
         return self._mode is Mode.CLOSED
 
     @property
     def faults(self) -> tuple[Fault, ...]:
+        """Active faults, oldest first: latched ones until :meth:`clear_faults`,
+        non-latched ones while the device reports them."""
         return tuple(self._faults)
 
     def clock(self) -> float:
@@ -232,7 +236,9 @@ class Platform(abc.ABC):
 
     def begin_procedure(self, mode: Mode) -> None:
         """Enter HOMING or CENTERING (used by :mod:`footpad.homing`): effort
-        is allowed while the procedure owns the platform."""
+        is allowed while the procedure owns the platform.  Entered from
+        ENABLED, the user's effort is zeroed first: the procedure starts
+        from zero, not from the last user command."""
         if mode not in (Mode.HOMING, Mode.CENTERING):
             raise StateError(f"begin_procedure takes HOMING or CENTERING, not {mode}")
         with self._lock:
@@ -243,6 +249,8 @@ class Platform(abc.ABC):
                 state = self.read()
                 if not all(state.homed[i] for i in range(N_JOINTS) if self.spec.joints.actuated[i]):
                     raise NotHomedError("centering needs a homed platform")
+            if self._mode is Mode.ENABLED:
+                self._zero()
             self._mode = mode
 
     def end_procedure(self, enable: bool = False) -> None:
@@ -412,6 +420,7 @@ class Platform(abc.ABC):
         self._hooks.append(hook)
 
     def remove_cycle_hook(self, hook: CycleHook) -> None:
+        """Stop running ``hook`` (no error if it was not added)."""
         if hook in self._hooks:
             self._hooks.remove(hook)
 

@@ -78,6 +78,7 @@ class ParsedURL:
         return value
 
     def take_float(self, key: str, default: float, *, minimum: float | None = None) -> float:
+        """Finite float parameter ``key`` (``default`` when absent), at least ``minimum`` if given."""
         value = self._get(key)
         if value is None:
             return default
@@ -86,10 +87,12 @@ class ParsedURL:
         except ValueError:
             raise URLError(f"{self.raw}: parameter {key}={value!r} must be a number") from None
         if out != out or out in (float("inf"), float("-inf")) or (minimum is not None and out < minimum):
-            raise URLError(f"{self.raw}: parameter {key}={value!r} must be a finite number >= {minimum}")
+            bound = f" >= {minimum}" if minimum is not None else ""
+            raise URLError(f"{self.raw}: parameter {key}={value!r} must be a finite number{bound}")
         return out
 
     def take_int(self, key: str, default: int, *, minimum: int | None = None) -> int:
+        """Integer parameter ``key`` (``default`` when absent), at least ``minimum`` if given."""
         value = self._get(key)
         if value is None:
             return default
@@ -102,6 +105,7 @@ class ParsedURL:
         return out
 
     def take_bool(self, key: str, default: bool) -> bool:
+        """Boolean parameter ``key``: 1/0, true/false, yes/no, on/off (``default`` when absent)."""
         value = self._get(key)
         if value is None:
             return default
@@ -177,10 +181,12 @@ class Registry:
             self._refs.setdefault(ep.name, ep.value)
 
     def schemes(self) -> list[str]:
+        """Every registered URL scheme (built-ins, ``register``-ed, entry points), sorted."""
         self._load_entry_points()
         return sorted(self._refs)
 
     def factory(self, scheme: str) -> Factory:
+        """The factory of ``scheme`` (imported on first use); :class:`URLError` for an unknown one."""
         self._load_entry_points()
         ref = self._refs.get(scheme)
         if ref is None:

@@ -92,10 +92,12 @@ class SupervisedPlatform(Platform):
 
     @property
     def mode(self) -> Mode:
+        """The backend's lifecycle mode."""
         return self.inner.mode
 
     @property
     def faults(self) -> tuple[Fault, ...]:
+        """The backend's active faults (the supervisor's latches are mirrored into it)."""
         return self.inner.faults
 
     @property
@@ -147,6 +149,7 @@ class SupervisedPlatform(Platform):
         self.inner.add_cycle_hook(hook)
 
     def remove_cycle_hook(self, hook: Any) -> None:
+        """Stop running ``hook`` on the backend (no error if it was not added)."""
         self.inner.remove_cycle_hook(hook)
 
     # ----------------------------------------------------------- lifecycle
@@ -163,14 +166,19 @@ class SupervisedPlatform(Platform):
         with self._guard:
             self._user_request = [0.0] * N_JOINTS
             self.inner.disable()
-            self._reevaluate(command=True)
+            self._reevaluate()
 
     def begin_procedure(self, mode: Mode) -> None:
         with self._guard:
             if self.supervisor.faults:
                 raise FaultError("clear faults before homing: " + "; ".join(map(str, self.supervisor.faults)))
             self._user_request = [0.0] * N_JOINTS
+            was_enabled = self.inner.mode is Mode.ENABLED
             self.inner.begin_procedure(mode)
+            if was_enabled:
+                # the supervisor still holds the user's request of the ENABLED
+                # session (no mode change it would reset on): drop it now
+                self._reevaluate()
 
     def end_procedure(self, enable: bool = False) -> None:
         with self._guard:
@@ -183,8 +191,10 @@ class SupervisedPlatform(Platform):
         IDLE; ``enable()`` again, effort ramps back)."""
         with self._guard:
             self._user_request = [0.0] * N_JOINTS
-            self.supervisor.clear_faults(self.inner.clock())
+            # the backend first: when it refuses (e.g. its link is still down)
+            # the supervisor's latches stay too
             self.inner.clear_faults()
+            self.supervisor.clear_faults(self.inner.clock())
 
     def estop(self, reason: str = "software e-stop") -> None:
         """Latch an e-stop: exactly zero effort until :meth:`clear_faults`."""
@@ -212,6 +222,7 @@ class SupervisedPlatform(Platform):
 
     @property
     def closed(self) -> bool:
+        """True once the backend is closed."""
         return self.inner.closed
 
     # ----------------------------------------------------------- read
@@ -272,7 +283,9 @@ class SupervisedPlatform(Platform):
         if st is None:
             st = inner.read()
             self._state = st
-        if st.mode is not inner.mode or len(st.faults) != len(inner._faults):
+        # the faults themselves, not their number: a cleared fault replaced by a
+        # new one must not reach the supervisor (it would latch the stale one again)
+        if st.mode is not inner.mode or st.faults != tuple(inner._faults):
             st = dataclasses.replace(st, mode=inner.mode, faults=inner.faults)
             self._state = st
         return st
@@ -360,14 +373,12 @@ class SupervisedPlatform(Platform):
             self._decision = decision
         return decision
 
-    def _reevaluate(self, command: bool) -> None:
+    def _reevaluate(self) -> None:
+        """Decide and apply the held user request now (after it was reset)."""
         if self.inner.closed:
             return
         state = self._fresh_state()
-        if command:
-            self._apply(self.supervisor.update(self.inner.clock(), state, self._user_request))
-        else:
-            self._tick(state)
+        self._apply(self.supervisor.update(self.inner.clock(), state, self._user_request))
 
     def _on_cycle(self, platform: Platform, state: PlatformState) -> None:
         """Cycle hook on the backend: runs every control cycle even when the

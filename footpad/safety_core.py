@@ -141,6 +141,7 @@ class SafetyConfig:
         return cls.from_dict(data.get("safety", data))
 
     def to_toml(self) -> str:
+        """TOML text with a ``[safety]`` table (:meth:`from_toml` reads it back)."""
         import tomli_w
 
         return tomli_w.dumps({"safety": self.to_dict()})
@@ -171,6 +172,9 @@ class Limits:
 
     @classmethod
     def resolve(cls, spec: PlatformSpec, config: SafetyConfig) -> "Limits":
+        """``config`` with its ``None`` fields filled from ``spec``; :class:`SpecError`
+        for a peak below the continuous limit, a wall margin leaving no range or
+        a non-positive velocity threshold on an actuated joint."""
         r = spec.ratings
         cont = config.continuous if config.continuous is not None else r.nominal
         peak = config.peak if config.peak is not None else r.peak

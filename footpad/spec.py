@@ -199,14 +199,17 @@ class PlatformSpec:
 
     @property
     def actuated(self) -> tuple[bool, ...]:
+        """Per joint (d1, d2, theta, phi, psi): True when it has an actuator (shortcut for ``joints.actuated``)."""
         return self.joints.actuated
 
     @property
     def lower(self) -> Vec5:
+        """Lower joint limits [m, m, rad, rad, rad] (shortcut for ``joints.lower``)."""
         return self.joints.lower
 
     @property
     def upper(self) -> Vec5:
+        """Upper joint limits [m, m, rad, rad, rad] (shortcut for ``joints.upper``)."""
         return self.joints.upper
 
     @property
@@ -249,10 +252,13 @@ class PlatformSpec:
     # -- TOML ------------------------------------------------------------------
 
     def to_dict(self) -> dict[str, Any]:
+        """The spec as plain nested dicts/lists/numbers (SI units, the TOML layout; inverse of :meth:`from_dict`)."""
         return _to_plain(self)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "PlatformSpec":
+        """Build a spec from plain nested dicts (the layout of :meth:`to_dict`, SI units); a
+        wrong key or type raises an error naming it."""
         return _build(cls, data, "")
 
     def to_toml(self, path: str | Path | None = None) -> str:

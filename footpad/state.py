@@ -105,6 +105,7 @@ class PlatformState:
 
     @property
     def has_wrench(self) -> bool:
+        """True when ``wrench`` is a measurement (all finite; NaN without a sensor)."""
         return bool(np.all(np.isfinite(self.wrench)))
 
     def copy(self) -> "PlatformState":

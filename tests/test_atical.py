@@ -58,6 +58,8 @@ def test_axis_fallback_divides_by_scale():
     (lambda t: t.replace('<FTSensor', '<Sensor').replace('</FTSensor>', '</Sensor>'), "FTSensor"),
     (lambda t: t[: len(t) // 2], "not an ATI"),
     (lambda t: t.replace('NumGages="6"', 'NumGages="six"'), "NumGages"),
+    (lambda t: t.replace('Dz="0.0044"', 'Dz="4.4mm"'), "BasicTransform Dz"),
+    (lambda t: t.replace('Rx="0"', 'Rx="nan"'), "BasicTransform Rx"),
 ])
 def test_malformed_files(mutate, match):
     with pytest.raises(CalFileError, match=match):

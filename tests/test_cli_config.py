@@ -321,3 +321,24 @@ def test_demo_reports_what_of_the_setup_it_cannot_apply(tmp_path, monkeypatch):
     assert "right telefunctioning: the paper preset" in text
     assert len(seen) == 2
     assert "not applied" in flat(invoke("demo", "--help").output)
+
+
+def test_demo_that_drops_the_box_exits_1_with_the_message_on_stderr(tmp_path, monkeypatch):
+    """A failed task follows the CLI's exit-code rule: 1 and 'footpad: error:' (docs/cli.md)."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    def fake_run_task(config, progress=None):
+        metrics = SimpleNamespace(held=False, wall_time=1.0, real_time_factor=1.0, table=lambda: "metrics")
+
+        def save(path):
+            Path(path).write_bytes(b"")
+            return Path(path)
+
+        return SimpleNamespace(metrics=metrics, log={"t": np.array([0.0, 1.0])}, save=save)
+
+    monkeypatch.setattr("footpad.teleop.task.run_task", fake_run_task)
+    r = invoke("demo", "--no-plot", "--out", str(tmp_path / "d"))
+    assert r.exit_code == 1, r.output
+    assert "footpad: error: the box was dropped" in r.output

@@ -49,16 +49,25 @@ def test_info_from_spec_file(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["info", "--side", "middle"], "--side"),
         (["info", "--spec", "/nonexistent/x.toml"], "cannot read spec file"),
         (["workspace", "--plot", "out.txt"], "--plot"),
         (["workspace", "--resolution", "1e-6"], "resolution"),
+        # the coarse level 4h = 0.08 m is out of range: the message names the user's value and the range
+        (["workspace", "--resolution", "0.02"], "[0.001, 0.0125] m (finest voxel edge h; levels 4h, 2h, h are computed), got 0.02"),
     ],
 )
 def test_errors_exit_1_with_message(args: list[str], message: str) -> None:
     r = runner.invoke(app, args)
     assert r.exit_code == 1
     assert "footpad: error:" in r.output and message in r.output
+
+
+@pytest.mark.parametrize("command", ["info", "workspace"])
+def test_bad_side_is_a_usage_error(command: str) -> None:
+    """Same rule as home, record, monitor, sim firmware: a bad --side value exits 2."""
+    r = runner.invoke(app, [command, "--side", "middle"])
+    assert r.exit_code == 2, r.output
+    assert "must be left or right" in r.output
 
 
 def test_side_contradicting_spec_file(tmp_path: Path) -> None:

@@ -69,6 +69,25 @@ def test_every_command_has_help():
     assert r.exit_code == 0 and all(n in r.output for n in names)
 
 
+def test_help_texts_lose_no_bracketed_words_to_rich_markup():
+    """Rich reads ``[mm]``, ``[sensor]``, ``[left]`` in a help text as a style tag and
+    drops it; every such word must survive the rendering of ``--help``."""
+    root = typer.main.get_command(app)
+    tag = re.compile(r"(?<!\\)\[[a-z#/@][^\[]*?\]")  # what rich.markup parses as a tag
+
+    def walk(cmd, path):
+        for p in cmd.params:
+            assert not tag.search(getattr(p, "help", None) or ""), (path, p.name, p.help)
+        assert not tag.search(cmd.help or ""), (path, cmd.help)
+        for name, sub in getattr(cmd, "commands", {}).items():
+            walk(sub, path + (name,))
+
+    walk(root, ())
+    r = invoke("center", "--help")
+    assert r.exit_code == 0
+    assert "[mm]" in r.output and "[deg]" in r.output and "[s]" in r.output
+
+
 def test_usage_errors_exit_2_and_footpad_errors_exit_1(tmp_path):
     assert invoke("monitor", "--no-such-option").exit_code == 2
     assert invoke("record", TWIN).exit_code == 2  # --out missing

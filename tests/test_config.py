@@ -167,3 +167,22 @@ watchdog_period = 0.2
         assert platform.spec.name == "bench twin"
         state = platform.read()
         assert state.homed.all()
+
+
+def test_explicit_url_not_in_the_file_keeps_the_common_safety_overrides(tmp_path):
+    """resolve_target's documented rule: a URL the file does not name gets no spec but
+    still the file's common [safety] keys, and [safety.<side>] only with side."""
+    p = write(tmp_path, """
+[right]
+url = "sim://right?homed=1"
+spec = "right"
+[safety]
+watchdog_period = 0.05
+[safety.left]
+ramp_time = 1.5
+""")
+    url, spec, safety = resolve_target("sim://left?gui=0", p)
+    assert url == "sim://left?gui=0" and spec is None
+    assert safety.watchdog_period == 0.05 and safety.ramp_time == 0.5  # 0.5: SafetyConfig's default
+    _, _, safety = resolve_target("sim://left?gui=0", p, "left")
+    assert safety.watchdog_period == 0.05 and safety.ramp_time == 1.5

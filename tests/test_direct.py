@@ -137,6 +137,29 @@ def test_close_leaves_zero_effort(tmp_path):
         p.read()
 
 
+def test_close_releases_counter_ports(tmp_path):
+    # real SPI ports (spidev fds, FTDI controllers) must be released by close()
+    class ClosingPort:
+        def __init__(self, chip):
+            self.chip, self.closed = chip, False
+
+        def xfer2(self, data):
+            return self.chip.xfer2(data)
+
+        def close(self):
+            self.closed = True
+
+    p = footpad.open(f"direct:{_lab(tmp_path)}?lockstep=1", supervise=False)
+    ports = []
+    for ctr in p.counters.values():
+        ctr.port = ClosingPort(ctr.port)
+        ports.append(ctr.port)
+    p.read()
+    assert ports and not any(port.closed for port in ports)
+    p.close()
+    assert all(port.closed for port in ports)
+
+
 def test_offset_origin_and_x1_counting(tmp_path):
     path = _lab(tmp_path, ('origin = "dtr"', 'origin = "offset"'), ('quadrature = "x4"', 'quadrature = "x1"'))
     with footpad.open(f"direct:{path}?lockstep=1", supervise=False) as p:

@@ -86,6 +86,15 @@ def test_i2t_limiter_allows_peak_then_continuous():
     assert not lim.exhausted and lim.limit(-20.0, 0.01)[0] == -15.0
 
 
+def test_limiter_rejects_non_finite_current():
+    # NaN compares false: without the check max(-lim, min(lim, nan)) returned +peak
+    lim = CurrentLimiter(CurrentLimits(continuous=5.0, peak=15.0, peak_duration=2.0))
+    for bad in (math.nan, math.inf, -math.inf):
+        with pytest.raises(CommandError, match="finite"):
+            lim.limit(bad, 0.01)
+    assert lim.used == 0.0
+
+
 def test_monitor_map():
     mon = MonitorMap(current_range=5.0, volts_range=4.0)
     assert mon.volts_to_current(4.0) == pytest.approx(5.0)

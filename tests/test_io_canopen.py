@@ -31,7 +31,7 @@ def stack():
     module = EmulatedIOModule(cm, amps)
     channel = _channel()
     node = CanopenIONode(module, channel).start()
-    io = CanopenIO.open(channel, "virtual", CanopenLayout(heartbeat_ms=20, heartbeat_timeout=0.5))
+    io = CanopenIO.open(channel, "virtual", CanopenLayout(heartbeat_ms=20, heartbeat_timeout=0.5, pdo_timeout=0.25))
     yield module, node, io, amps, channel
     io.close()
     node.stop()
@@ -68,6 +68,20 @@ def test_pdo_outputs_and_sync_inputs(stack):
     assert io.read_digital([4, 3]) == [True, False]
     assert io.read_analog([4]) == pytest.approx([4.5], abs=1e-3)
     assert node.syncs == 1
+
+
+def test_refused_write_changes_no_output(stack):
+    # a write naming a missing channel is refused whole: its valid channels
+    # must not ride along with the next PDO
+    module, node, io, _, _ = stack
+    with pytest.raises(DeviceError, match="does not exist"):
+        io.write_digital({0: True, 99: True})
+    with pytest.raises(DeviceError, match="does not exist"):
+        io.write_analog({1: 5.0, 99: 1.0})
+    io.write_digital({2: True})
+    io.write_analog({2: 1.0})
+    assert _wait(lambda: module.do[2] and abs(module.ao[2] - 1.0) < 1e-3)
+    assert module.do[0] is False and module.ao[1] == pytest.approx(0.0, abs=1e-3)
 
 
 def test_sdo_access_to_io_objects(stack):
@@ -123,6 +137,38 @@ def test_absent_node_is_link_error():
         CanopenIO.open(_channel(), "virtual", CanopenLayout(sdo_timeout=0.05))
 
 
+def test_pdo_frames_on_the_wire_match_cia401_by_hand(stack):
+    # the node decodes with the same codecs as the client: check the raw frames independently
+    module, node, io, _, channel = stack
+    spy = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
+    try:
+        while spy.recv(0.0) is not None:
+            pass
+        io.write_digital({1: True, 6: True})  # RPDO1 = 0x200 + node 1, DO 0..7 in one byte, bit i = channel i
+        io.write_analog({0: 10.0, 1: -5.0})  # RPDO2 = 0x300 + 1, INTEGER16 little-endian, 10 V = 32767
+        frames = []
+        deadline = time.monotonic() + 2.0
+        while len(frames) < 2 and time.monotonic() < deadline:
+            m = spy.recv(0.1)
+            if m is not None and m.arbitration_id in (0x201, 0x301):
+                frames.append((m.arbitration_id, bytes(m.data)))
+    finally:
+        spy.shutdown()
+    assert frames == [(0x201, bytes([0x42])), (0x301, bytes.fromhex("FF7F 00C0 0000 0000"))]
+
+
+def test_codecs_match_hand_written_bytes():
+    assert (co.OD_DIGITAL_IN, co.OD_DIGITAL_OUT, co.OD_ANALOG_IN, co.OD_ANALOG_OUT) == (0x6000, 0x6200, 0x6401, 0x6411)
+    assert co.TPDO_COB == (0x180, 0x280, 0x380, 0x480) and co.RPDO_COB == (0x200, 0x300, 0x400, 0x500)
+    assert (co.SYNC_COB, co.HEARTBEAT_COB) == (0x80, 0x700)
+    levels = [True, False, False, True, False, False, False, False, False, True]
+    assert co.encode_digital(levels) == bytes([0x09, 0x02])
+    assert co.decode_digital(bytes([0x09, 0x02]), 10) == levels
+    assert co.encode_analog([1, -2, 0x1234]) == bytes.fromhex("0100 FEFF 3412")
+    assert co.decode_analog(bytes.fromhex("0080 FF7F"), 2) == [-32768, 32767]
+    assert co.decode_heartbeat(b"\x85") == 0x05  # toggle bit masked: OPERATIONAL
+
+
 # --------------------------------------------------------------------- codecs and fuzzing
 
 
@@ -160,7 +206,8 @@ def fuzz_stack():
     module = EmulatedIOModule(cm, default_amplifiers(cm))
     channel = _channel()
     node = CanopenIONode(module, channel).start()
-    io = CanopenIO.open(channel, "virtual", CanopenLayout(heartbeat_ms=20))
+    # generous PDO wait: refresh() returns as soon as the TPDOs are in, a loaded machine must not fail it
+    io = CanopenIO.open(channel, "virtual", CanopenLayout(heartbeat_ms=20, pdo_timeout=0.5))
     injector = can.Bus(interface="virtual", channel=channel)
     yield module, node, io, injector
     injector.shutdown()
@@ -186,5 +233,7 @@ def test_bus_fuzz_malformed_frames_dropped_never_crash(fuzz_stack, frames):
     assert _wait(lambda: io.stats.dropped - start_io >= expect_io_drops and node.dropped - start_node >= expect_node_drops)
     # the link still works after the garbage
     module.set_potentiometer(3, 1.25)
-    assert io.refresh()
+    # one SYNC round may still race the garbage queued on the virtual bus; the link
+    # must be back within a few rounds
+    assert any(io.refresh() for _ in range(3))
     assert io.read_analog([3]) == pytest.approx([1.25], abs=1e-3)

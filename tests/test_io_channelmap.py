@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from footpad.drivers.io import ChannelMap, MemoryIO
-from footpad.errors import CommandError
+from footpad.errors import CommandError, DeviceError
 
 
 def test_default_and_toml(tmp_path):
@@ -40,3 +40,6 @@ def test_single_channel_helpers():
     assert io.ao[2] == 1.5 and io.do[1]
     assert io.analog_in(0) == -3.0 and io.digital_in(4)
     assert io.refresh() and io.check() is None
+    with pytest.raises(DeviceError, match="analog input channel 8 does not exist"):
+        io.set_inputs(analog={1: 2.0, 8: 1.0})
+    assert io.ai[1] == 0.0  # a refused call changes nothing

@@ -71,6 +71,41 @@ def test_decode_request_random(data):
         assert encode_request(cmd, count) == data
 
 
+def test_wire_formats_match_hand_written_bytes():
+    # independent of the codecs' struct formats: hardware.md layouts, big-endian
+    from footpad.drivers.netft import CMD_SET_SOFTWARE_BIAS, CMD_START_BUFFERED, CMD_START_REALTIME, CMD_STOP
+    from footpad.drivers.netft_cal import encode_readcalinfo_request
+
+    assert encode_request(CMD_START_REALTIME) == bytes.fromhex("1234 0002 00000000")
+    assert encode_request(CMD_STOP) == bytes.fromhex("1234 0000 00000000")
+    assert encode_request(CMD_SET_SOFTWARE_BIAS) == bytes.fromhex("1234 0042 00000000")
+    assert encode_request(CMD_START_BUFFERED, 0x01020304) == bytes.fromhex("1234 0003 01020304")
+    assert decode_request(bytes.fromhex("1234 0002 0000000A")) == (0x0002, 10)
+    rec = bytes.fromhex("00000001 0A0B0C0D 80010000 FFFFFFFF 00000002 7FFFFFFF 80000000 00000000 00000100")
+    (r,) = decode_datagram(rec)
+    assert (r.rdt_sequence, r.ft_sequence, r.status) == (1, 0x0A0B0C0D, 0x80010000)
+    assert r.counts == (-1, 2, 2**31 - 1, -(2**31), 0, 256)
+    assert encode_records([r]) == rec
+    assert encode_readcalinfo_request() == b"\x01" + bytes(19)
+    reply = bytes.fromhex("1234 02 03 000F4240 000003E8 0001 0002 0003 0004 0005 0006")
+    info = decode_calinfo_reply(reply)
+    assert (info.force_unit, info.torque_unit) == ("N", "N-m")
+    assert (info.counts_per_force, info.counts_per_torque) == (1_000_000.0, 1000.0)
+    assert info.scale_factors == (1, 2, 3, 4, 5, 6)
+    assert encode_calinfo_reply(info) == reply
+
+
+@pytest.mark.parametrize("value", ["inf", "-inf", "nan", "1e999"])
+def test_netftapi2_non_finite_counts_rejected(value):
+    # an infinite counts-per-unit would silently turn every reading into 0 N
+    page = (f"<netft><cfgcpf>{value}</cfgcpf><cfgcpt>1000000</cfgcpt>"
+            "<scfgfu>N</scfgfu><scfgtu>N-m</scfgtu></netft>")
+    with pytest.raises(ProtocolError, match="counts per force"):
+        parse_netftapi2_xml(page)
+    with pytest.raises(ProtocolError, match="finite"):
+        CalInfo("N", "N-m", 1e6, float(value))
+
+
 @settings(max_examples=300, deadline=None)
 @given(st.one_of(st.binary(max_size=64),
                  st.builds(lambda fu, tu, rest: b"\x12\x34" + bytes([fu, tu]) + rest,
@@ -102,7 +137,7 @@ def test_parse_netftapi2_random(text):
     except ProtocolError as exc:
         assert str(exc)
     else:
-        assert info.counts_per_force > 0 and info.counts_per_torque > 0
+        assert 0 < info.counts_per_force < float("inf") and 0 < info.counts_per_torque < float("inf")
 
 
 @pytest.fixture(scope="module")

@@ -7,8 +7,9 @@ import pytest
 
 import footpad
 from footpad import registry
-from footpad.errors import URLError
+from footpad.errors import NotHomedError, StateError, URLError
 from footpad.pair import PlatformPair, open_pair
+from footpad.state import Mode
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -88,3 +89,12 @@ def test_realtime_pair_advances_both_twins():
             pair.step()
         state = pair.read()
         assert state.left.t == pytest.approx(0.01) and state.right.t == pytest.approx(0.01)
+
+
+def test_pair_enables_both_or_neither():
+    with open_pair("sim://left?homed=1", "sim://right", supervise=False) as pair:  # right not homed
+        with pytest.raises(NotHomedError):
+            pair.enable()
+        assert pair.left.mode is Mode.IDLE and pair.right.mode is Mode.IDLE
+        with pytest.raises(StateError):
+            pair.left.command_effort([1.0, 0, 0, 0, 0])

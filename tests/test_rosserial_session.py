@@ -225,3 +225,29 @@ def test_start_on_a_missing_port_is_a_link_error(tmp_path) -> None:
     s = make_session(str(tmp_path / "nope"), [])
     with pytest.raises(LinkError, match="cannot open"):
         s.start()
+
+
+def test_port_without_timeouts_gets_bounded_ones(device: Device) -> None:
+    # serial_for_url(..., timeout=None) blocks read(1) forever: the reader
+    # thread could never see close(); the session must bound both timeouts
+    import threading
+
+    ports: list = []
+
+    def open_port():
+        ports.append(serial.serial_for_url(device.path, baudrate=230400, timeout=None, write_timeout=None))
+        return ports[-1]
+
+    s = RosserialSession(open_port, name="untimed")
+    s.subscribe(OUT, gen1.FOOT_OUTPUT, lambda data, t: None)
+    s.advertise(IN, gen1.FOOT_INPUT)
+    s.start()
+    try:
+        assert ports[0].timeout is not None and ports[0].write_timeout is not None
+        device.expect(ID_PUBLISHER)
+        device.announce()
+        s.wait_configured(3.0)
+    finally:
+        s.close()
+    assert device.expect(ID_TX_STOP).data == b""
+    assert not [t for t in threading.enumerate() if t.name == "untimed-reader" and t.is_alive()]

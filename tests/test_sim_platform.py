@@ -279,3 +279,19 @@ def test_gui_without_display_is_a_clear_error(monkeypatch):
 def test_bad_q0_option_is_refused():
     with pytest.raises(CommandError, match="q0"):
         footpad.open("sim://right", supervise=False, q0=[0.0, 0.0])
+
+
+def test_bad_power_up_counts_are_refused_and_release_the_twin(monkeypatch):
+    import footpad.sim.twin as twin_mod
+
+    made = []
+    real = twin_mod.Twin.__init__
+
+    def recording(self, *a, **kw):
+        made.append(self)
+        real(self, *a, **kw)
+
+    monkeypatch.setattr(twin_mod.Twin, "__init__", recording)
+    with pytest.raises(CommandError, match="power_up_counts"):
+        footpad.open("sim://right", supervise=False, power_up_counts=[1, 2, 3])
+    assert len(made) == 1 and made[0].closed

@@ -522,3 +522,28 @@ def test_twin_urdf_is_the_same_model_as_pinocchios(u):
     assert np.allclose(t1, t0, atol=1e-9)
     assert np.allclose(M1, M0, rtol=1e-7, atol=1e-10)
     assert np.allclose(g1, g0, rtol=1e-7, atol=1e-9)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.lists(st.floats(-0.05, 0.05), min_size=5, max_size=5), min_size=2, max_size=30),
+       st.integers(1, 3))
+def test_joint_sensors_velocity_is_the_firmware_filter_of_the_measured_q(moves, n):
+    """JointSensors' per-period velocity (its own plain-float fast path) equals
+    :class:`VelocityEstimator` fed with the measured positions, and a referencing
+    jump of the reading does not show up as a velocity spike."""
+    from footpad.sim.sensors import JointSensors
+
+    q0 = np.array(RIGHT.center)
+    js = JointSensors(RIGHT, q0, 0.001)
+    est = VelocityEstimator(dt=0.001)
+    est.update(js.measured())
+    q = q0.copy()
+    for k, dq in enumerate(moves):
+        q = q + np.array(dq)
+        if k == len(moves) // 2:
+            here = q - np.array(dq)  # the true position now, before this period's move
+            js.reference(0, float(here[0]), 0.5)  # the reading jumps by about 0.5 m ...
+            est.rebase(js.read(here))  # ... which the filter must not see as motion
+        js.sample(q.tolist(), n)
+        expected = est.update(js.measured(), n)
+        assert np.allclose(js.velocity(), expected, rtol=1e-9, atol=1e-9)

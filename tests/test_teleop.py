@@ -221,3 +221,18 @@ def test_velocity_only_backend_refuses_force() -> None:
         arm.command_velocity([0.1, 0.0, 0.0])
         arm.step()
     assert np.isclose(arm.read().velocity[0], 0.1, rtol=0.02)
+
+
+def test_an_empty_tank_is_refilled_by_the_damping() -> None:
+    """Target at the arm (no DS drive) and the arm moving: the damping dissipates
+    v^T D v = 80 * 0.1^2 = 0.8 W, which the tank stores (alpha = 1 away from full),
+    also from empty (a tank that stayed empty would gate the drive off for good)."""
+    tank = EnergyTank(s_max=1.0, ds=0.05, dz=0.01)
+    tank.s = 0.0
+    ctl = DSImpedanceController(DSImpedanceConfig(l0=80.0, l1=80.0, passive=True, tank=tank))
+    for _ in range(100):  # 0.2 s at 2 ms
+        ctl.update(np.zeros(3), np.array([0.1, 0.0, 0.0]), np.zeros(3), dt=0.002)
+    assert math.isclose(ctl.tank.s, 0.8 * 0.2, rel_tol=1e-9)  # type: ignore[union-attr]
+    # a full tank stores nothing more
+    full = EnergyTank(s_max=1.0, ds=0.05, dz=0.01)
+    assert full.alpha() == 0.0 and full.s == 1.0

@@ -583,10 +583,13 @@ class DirectPlatform(Platform):
         try:
             self._safe_disable()
         finally:
-            for obj in (self.netft, self.io):
-                if obj is not None:
+            # SPI ports of the counters (spidev fds, FTDI controllers) too; emulated chips have no close()
+            ports = [getattr(ctr, "port", None) for ctr in self.counters.values()]
+            for obj in (self.netft, self.io, *ports):
+                close = getattr(obj, "close", None)
+                if callable(close):
                     try:
-                        obj.close()
+                        close()
                     except Exception:
                         pass
             if self.emulation is not None:

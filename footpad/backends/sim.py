@@ -100,9 +100,20 @@ class SimPlatform(Platform):
             raise
         self._set_emergency_zero(functools.partial(self.twin.apply_effort, np.zeros(N_JOINTS)))
         counts = (0,) * N_JOINTS
-        if power_up_counts is not None:
-            counts = tuple(int(c) for c in np.asarray(power_up_counts).reshape(N_JOINTS))
-        self.sensors = JointSensors(spec, self.twin.q, dt, counts)
+        try:
+            if power_up_counts is not None:
+                try:
+                    counts = tuple(int(c) for c in np.asarray(power_up_counts).reshape(N_JOINTS))
+                except (TypeError, ValueError):
+                    raise CommandError(
+                        f"power_up_counts: expected 5 integers (d1, d2, theta, phi, psi), got {power_up_counts!r}"
+                    ) from None
+            self.sensors = JointSensors(spec, self.twin.q, dt, counts)
+        except BaseException:
+            self.twin.close()  # the plant exists but no platform will own it
+            self._mode = Mode.CLOSED
+            self._finalizer.detach()
+            raise
         if homed:
             q = self.twin.q
             for i in range(N_JOINTS):
@@ -169,11 +180,11 @@ class SimPlatform(Platform):
         :meth:`step` read the state for the cycle hooks, with nothing changed
         since, returns a copy of that state taken before the hooks ran: what
         a new read would give, without reading the sensors again."""
-        hook_read = self._hook_read
-        if hook_read is not None:
+        if self._hook_read is not None:
             with self._lock:
-                self._hook_read = None  # used once: the copy is handed out
-                if self._unchanged_since(hook_read[0]):
+                # taken under the lock: two threads never get the same copy
+                hook_read, self._hook_read = self._hook_read, None  # used once: the copy is handed out
+                if hook_read is not None and self._unchanged_since(hook_read[0]):
                     state = hook_read[1]
                     self._last = state
                     return state

@@ -130,5 +130,6 @@ def demo(
         console.print(f"figure: {fig}")
     console.print(f"log:    {log_path} (+ {log_path.stem}_right.csv); keys documented in docs/teleop.md")
     if not m.held:
-        console.print("[red]the box was dropped during the hold phases[/red]")
-        raise typer.Exit(3)
+        # a failed task is a footpad error: exit 1 with the message on stderr (docs/cli.md)
+        typer.echo("footpad: error: the box was dropped during the hold phases", err=True)
+        raise typer.Exit(1)

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Optional
 
 import typer
 
-from ._common import config_option, footpad_errors, load_config, setup_spec
+from ._common import check_side, config_option, footpad_errors, load_config, setup_spec
 
 if TYPE_CHECKING:  # pragma: no cover
     from rich.console import Console
@@ -21,15 +21,14 @@ _SIDE_HELP = ("Which platform: left or right (default right; with --config the f
               "required when it configures both).")
 _CONFIG_EFFECT = "Use the spec of its --side platform (file, inline table or paper default, with spec_overrides)."
 _SPEC_HELP = "A spec TOML file (see PlatformSpec.to_toml) instead of the paper defaults."
-_RES_HELP = "Finest voxel edge of the workspace volume, in m; levels 4h, 2h and h are computed."
+_RES_HELP = "Finest voxel edge h of the workspace volume, in m (0.001 to 0.0125); levels 4h, 2h and h are computed."
 
 
 def _load(side: Optional[str], spec_file: Optional[Path], config: Optional[Path] = None) -> "PlatformSpec":
     from ..errors import SpecError
     from ..spec import PlatformSpec, load_spec
 
-    if side is not None and side not in ("left", "right"):
-        raise SpecError(f"--side: expected 'left' or 'right', got {side!r}")
+    check_side(side)  # a bad value is a usage error (exit 2), as in every other command
     if config is not None:
         if spec_file is not None:
             raise typer.BadParameter("give either --spec or --config, not both", param_hint="--spec/--config")
@@ -123,8 +122,13 @@ def _workspace_table(report: "WorkspaceReport"):  # type: ignore[no-untyped-def]
 
 
 def _report(spec: "PlatformSpec", resolution: float) -> "WorkspaceReport":
+    from ..errors import CommandError
     from ..workspace import workspace_report
 
+    # the coarsest level is 4h and must stay within workspace_report's [1 mm, 50 mm]
+    if not (math.isfinite(resolution) and 1e-3 <= resolution <= 0.0125):
+        raise CommandError(f"--resolution must be within [0.001, 0.0125] m (finest voxel edge h; "
+                           f"levels 4h, 2h, h are computed), got {resolution!r}")
     return workspace_report(spec, (4 * resolution, 2 * resolution, resolution))
 
 

@@ -111,10 +111,10 @@ def register(app: typer.Typer) -> None:
     def center_cmd(
         url: Optional[str] = typer.Argument(None, help=_URL_HELP),
         target: Optional[str] = typer.Option(
-            None, "--target", help="d1,d2,theta [m, m, deg] (default: the workspace centre)"),
-        tolerance_mm: float = typer.Option(3.0, "--tolerance-mm", help="linear tolerance [mm]"),
-        tolerance_deg: float = typer.Option(3.0, "--tolerance-deg", help="angular tolerance [deg]"),
-        settle: float = typer.Option(0.5, "--settle", help="time within tolerance to finish [s]"),
+            None, "--target", help="d1,d2,theta \\[m, m, deg] (default: the workspace centre)"),
+        tolerance_mm: float = typer.Option(3.0, "--tolerance-mm", help="linear tolerance \\[mm]"),
+        tolerance_deg: float = typer.Option(3.0, "--tolerance-deg", help="angular tolerance \\[deg]"),
+        settle: float = typer.Option(0.5, "--settle", help="time within tolerance to finish \\[s]"),
         home_first: bool = typer.Option(True, "--home/--no-home", help="home first when not homed"),
         spec: Optional[str] = typer.Option(None, "--spec", help=_SPEC_HELP),
         config: Optional[Path] = config_option(_CONFIG_EFFECT, env=True),

@@ -12,4 +12,5 @@ sim_netft.register(sim_app)
 
 
 def register(app: typer.Typer) -> None:
+    """Add the ``sim`` group (``sim firmware``, ``sim netft``) to ``app``."""
     app.add_typer(sim_app, name="sim")

@@ -31,17 +31,17 @@ def register(app: typer.Typer) -> None:
     @app.command("netft")
     @footpad_errors
     def netft(
-        port: Optional[int] = typer.Option(None, "--port", help="RDT UDP port (0 = pick a free one; default: the "
+        port: Optional[int] = typer.Option(None, "--port", min=0, max=65535, help="RDT UDP port (0 = pick a free one; default: the "
                                            "--config sensor's port, else 49152)."),
-        cal_port: int = typer.Option(49151, "--cal-port", help="READCALINFO TCP port (0 = pick a free one)."),
-        http_port: Optional[int] = typer.Option(None, "--http-port", help="Serve netftapi2.xml on this TCP port."),
+        cal_port: int = typer.Option(49151, "--cal-port", min=0, max=65535, help="READCALINFO TCP port (0 = pick a free one)."),
+        http_port: Optional[int] = typer.Option(None, "--http-port", min=0, max=65535, help="Serve netftapi2.xml on this TCP port."),
         host: str = typer.Option("127.0.0.1", "--host", help="Bind address (loopback by default)."),
         rate: Optional[float] = typer.Option(None, "--rate", help="RDT output rate [Hz], at most the internal 7000 Hz "
                                              "(default: the --config sensor's rate, else 7000)."),
         buffer_size: int = typer.Option(1, "--buffer", help="Records per datagram in buffered mode (1..40)."),
         duration: float = typer.Option(0.0, "--duration", help="Stop after this many seconds (0 = until Ctrl-C).",
                                        hidden=True),
-        config: Optional[Path] = config_option("Emulate its [sensor] box: its UDP port and streaming rate (explicit "
+        config: Optional[Path] = config_option("Emulate its \\[sensor] box: its UDP port and streaming rate (explicit "
                                                "--port/--rate win); the box still binds --host (loopback), not "
                                                "the sensor's host address."),
     ) -> None:

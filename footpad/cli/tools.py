@@ -182,7 +182,7 @@ def list_devices(
     baud: int = typer.Option(230400, "--baud", help="Baud rate for probing (the first-generation firmware uses 230400)."),
     timeout: float = typer.Option(1.5, "--timeout", help="Seconds to wait for each port's answer."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object per device instead of a table."),
-    config: Optional[Path] = config_option("Also probe its stm32: ports and its [sensor] box."),
+    config: Optional[Path] = config_option("Also probe its stm32: ports and its \\[sensor] box."),
 ) -> None:
     """Find platforms and Net F/T boxes; print the URL to use for each.
 
@@ -548,7 +548,7 @@ def udev(
     group: str = typer.Option("dialout", "--group", "-g", help="Group given read/write access (MODE 0660); see docs/cli.md."),
     native_cdc: bool = typer.Option(False, "--native-cdc", help="Boards enumerate as STM32 native USB CDC (0483:5740) instead of the ST-Link VCP (0483:374b)."),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="Write the rules to this file instead of stdout."),
-    config: Optional[Path] = config_option("Take the boards' serials from its usb_serial keys ([left] / [right]); "
+    config: Optional[Path] = config_option("Take the boards' serials from its usb_serial keys (\\[left] / \\[right]); "
                                            "--left / --right win. Opens no platform."),
 ) -> None:
     """Print udev rules for stable /dev/footpad-left and /dev/footpad-right.

@@ -177,7 +177,9 @@ def parse_cal(text: str | bytes) -> AtiCalibration:
     if user is not None and basic is not None:
         mx = np.where(np.isnan(mx), basic[1], mx)
     bt_el = cal.find("BasicTransform")
-    bt = tuple(float(bt_el.get(k, "0")) for k in ("Dx", "Dy", "Dz", "Rx", "Ry", "Rz")) if bt_el is not None else (0.0,) * 6
+    bt: tuple[float, ...] = (0.0,) * 6
+    if bt_el is not None:
+        bt = tuple(_floats(bt_el.get(k, "0"), 1, f"<BasicTransform {k}>")[0] for k in ("Dx", "Dy", "Dz", "Rx", "Ry", "Rz"))
     fu = cal.get("ForceUnits")
     tu = cal.get("TorqueUnits")
     if fu is None or tu is None:

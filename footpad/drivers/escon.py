@@ -132,7 +132,9 @@ class CurrentLimiter:
         return self.capacity <= 0 or self.used >= self.capacity
 
     def limit(self, current: float, dt: float) -> tuple[float, bool]:
-        """``(applied, limited)`` for a command held for ``dt`` seconds."""
+        """``(applied, limited)`` for a command held for ``dt`` seconds
+        (:class:`CommandError` for a non-finite ``current``)."""
+        current = _finite(current, "current")
         lim = self.limits.continuous if self.exhausted else self.limits.peak
         applied = max(-lim, min(lim, current))
         self.used = max(0.0, self.used + (applied**2 - self.limits.continuous**2) * max(dt, 0.0))

@@ -160,8 +160,13 @@ class MemoryIO(IOModule):
             return [self.di[ch] for ch in channels]
 
     def set_inputs(self, analog: Mapping[int, float] | None = None, digital: Mapping[int, bool] | None = None) -> None:
-        """Emulator side: set input channels."""
+        """Emulator side: set input channels (:class:`DeviceError` for a
+        channel the module does not have; nothing is changed then)."""
         with self._lock:
+            for ch in (analog or {}):
+                self._check(self.ai, ch, "analog input")
+            for ch in (digital or {}):
+                self._check(self.di, ch, "digital input")
             for ch, v in (analog or {}).items():
                 self.ai[ch] = float(v)
             for ch, b in (digital or {}).items():

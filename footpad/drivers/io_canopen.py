@@ -319,9 +319,10 @@ class CanopenIO(IOModule):
     def write_digital(self, values: Mapping[int, bool]) -> None:
         if not values:
             return
-        for ch, level in values.items():
+        for ch in values:  # validate all first: a refused write changes no output image
             if not 0 <= ch < self.layout.n_digital_out:
                 raise DeviceError(f"digital output {ch} does not exist; the node has 0..{self.layout.n_digital_out - 1}")
+        for ch, level in values.items():
             self._do[ch] = bool(level)
         self._send(RPDO_COB[0] + self.layout.node_id, encode_digital(self._do))
 
@@ -329,11 +330,13 @@ class CanopenIO(IOModule):
         if not values:
             return
         lay = self.layout
-        touched = set()
-        for ch, volts in values.items():
+        for ch in values:  # validate all first: a refused write changes no output image
             if not 0 <= ch < lay.n_analog_out:
                 raise DeviceError(f"analog output {ch} does not exist; the node has 0..{lay.n_analog_out - 1}")
-            self._ao[ch] = lay.volts_to_count(volts)
+        counts = {ch: lay.volts_to_count(volts) for ch, volts in values.items()}
+        touched = set()
+        for ch, count in counts.items():
+            self._ao[ch] = count
             touched.add(ch // ANALOG_PER_PDO)
         for k in sorted(touched):
             first, n = lay.analog_pdos(lay.n_analog_out)[k]

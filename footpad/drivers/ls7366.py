@@ -383,7 +383,7 @@ class LS7366R:
 class SpidevPort:
     """Linux ``spidev`` port (``/dev/spidev<bus>.<device>``), SPI mode 0.
 
-    ``spidev`` is imported here, not at module import; pass ``device=`` to use
+    ``spidev`` is imported here, not at module import; pass ``spi=`` to use
     an already-open ``SpiDev`` (or a test double)."""
 
     def __init__(self, bus: int = 0, device: int = 0, *, max_speed_hz: int = 1_000_000, spi: Any = None) -> None:

@@ -23,8 +23,8 @@ from ``netftapi2.xml`` (see :mod:`footpad.drivers.netft_cal`).
 
 Drop counting: ``ft_sequence`` counts the box's internal samples; consecutive
 records differ by the RDT decimation ``ft_stride`` (1 when the RDT rate equals
-the internal rate).  A larger step counts ``step // ft_stride - 1`` missing
-records.  ``ft_stride=None`` learns it as the smallest step seen.
+the internal rate).  A larger step counts ``round(step / ft_stride) - 1``
+missing records.  ``ft_stride=None`` learns it as the smallest step seen.
 """
 
 from __future__ import annotations
@@ -503,7 +503,7 @@ class NetFT:
 
         Args:
             timeout: wait at most this long for a (fresh) sample [s].
-            fresh: wait for a record newer than the one returned last time.
+            fresh: wait for a record received after this call (not one already held).
             check: raise :class:`DeviceError` if the sample's status is non-zero.
 
         Raises:

@@ -17,6 +17,7 @@ Unit codes: force 1 lbf, 2 N, 3 klbf, 4 kN, 5 kgf, 6 gf; torque 1 lbf-in,
 
 from __future__ import annotations
 
+import math
 import socket
 import struct
 import time
@@ -83,9 +84,9 @@ class CalInfo:
     _si: NDArray[np.float64] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        if not (self.counts_per_force > 0 and self.counts_per_torque > 0):
+        if not (0 < self.counts_per_force < math.inf and 0 < self.counts_per_torque < math.inf):
             raise ProtocolError(
-                f"counts per force/torque must be positive, got {self.counts_per_force} / {self.counts_per_torque}"
+                f"counts per force/torque must be positive and finite, got {self.counts_per_force} / {self.counts_per_torque}"
             )
         fN = force_factor(self.force_unit)
         tN = torque_factor(self.torque_unit)

@@ -244,6 +244,25 @@ def encode_time(t: float) -> bytes:
 # ----------------------------------------------------------------------------
 
 
+#: timeouts [s] given to a port opened without any (see :func:`bound_timeouts`)
+DEFAULT_READ_TIMEOUT = 0.05
+DEFAULT_WRITE_TIMEOUT = 0.5
+
+
+def bound_timeouts(port: Any) -> Any:
+    """Give a pyserial-like ``port`` finite timeouts where it has none
+    (``timeout`` / ``write_timeout`` of ``None`` block forever: the reader
+    thread could then never stop and :meth:`RosserialSession.close` could
+    not join it).  Existing timeouts are kept; returns ``port``."""
+    for attr, value in (("timeout", DEFAULT_READ_TIMEOUT), ("write_timeout", DEFAULT_WRITE_TIMEOUT)):
+        if hasattr(port, attr) and getattr(port, attr) is None:
+            try:
+                setattr(port, attr, value)
+            except Exception:  # a port that refuses: keep its own behaviour
+                log.debug("cannot set %s on %r", attr, port)
+    return port
+
+
 def _read_chunk(port: Any) -> bytes:
     """Whatever the port has now (blocking up to its timeout for the first byte).
 
@@ -327,7 +346,8 @@ class RosserialSession:
 
     ``open_port()`` returns a connected :class:`Port` (e.g.
     ``lambda: serial.serial_for_url(url, baudrate=230400, timeout=0.01)``);
-    the session calls it again to reconnect after the port fails.
+    the session calls it again to reconnect after the port fails.  A port
+    without read / write timeouts gets finite ones (:func:`bound_timeouts`).
 
     Declare topics, then :meth:`start` and :meth:`wait_configured`::
 
@@ -436,7 +456,7 @@ class RosserialSession:
         if self._thread is not None:
             return
         try:
-            self._port = self._open_port()
+            self._port = bound_timeouts(self._open_port())
         except Exception as exc:
             raise LinkError(f"{self.name}: cannot open the port: {exc}") from exc
         self._request_topics(self._clock())
@@ -573,7 +593,7 @@ class RosserialSession:
                     break
                 last_open_try = self._clock()
                 try:
-                    new = self._open_port()
+                    new = bound_timeouts(self._open_port())
                 except Exception as exc:
                     log.debug("%s: reopen failed: %s", self.name, exc)
                     continue

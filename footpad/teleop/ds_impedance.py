@@ -24,7 +24,9 @@ DS into a conservative part ``f_c`` and a non-conservative part ``f_nc``
 
 so energy the controller injects through ``f_nc`` is first taken from the
 tank ``s`` [J], which is filled by what the damping dissipates.  Smooth
-switching functions as in the reference's ``SmoothTruncation.hpp``.
+switching functions as in the reference's ``SmoothTruncation.hpp``;
+``alpha(s)`` is zero only near ``s_max`` (Kronander & Billard: ``alpha = 0``
+for ``s >= s_max``), so an empty tank is refilled by the damping.
 
 Orientation: PD on the axis-angle of ``R_d R^T`` (paper), torque
 ``K_o e - D_o w`` in the world frame.
@@ -191,8 +193,11 @@ class EnergyTank:
             self.s = self.s_max
 
     def alpha(self) -> float:
-        """Fraction of dissipated power stored (0 when full)."""
-        return smooth_rise(self.s, 0.0, self.ds) * smooth_fall(self.s, self.s_max - self.ds, self.s_max)
+        """Fraction of dissipated power stored: 1 up to ``s_max - ds``, 0 when full.
+
+        Kronander & Billard: ``alpha(s) = 0`` for ``s >= s_max``, nothing else;
+        in particular an empty tank is refilled by the damping's dissipation."""
+        return smooth_fall(self.s, self.s_max - self.ds, self.s_max)
 
     def beta_r(self, z: float) -> float:
         """Gain on the non-conservative drive: 0 when it would inject power (z > 0) from an empty tank."""
@@ -205,6 +210,7 @@ class EnergyTank:
         return 1.0 - h1 - h2
 
     def reset(self) -> None:
+        """Fill the tank (``s = s_max`` [J])."""
         self.s = self.s_max
 
 

@@ -17,9 +17,10 @@ Platform side of the teleoperation::
   low-pass on ``dq``, difference, low-pass again).  Sign: footpad efforts
   are what the actuators apply, so ``+b q_ddot`` cancels pedal inertia; the
   paper writes ``-b(q) q_ddot`` in the convention of its eq. 11 (actuator
-  torque subtracted).  ``inertia_gain`` ``k_b`` scales it: 0 (default)
-  off, 0 < k_b < 1 partial compensation (full compensation with a delayed
-  estimate is marginally stable), negative values add apparent inertia.
+  torque subtracted).  The term is off by default (``inertia=False``);
+  when on, ``inertia_gain`` ``k_b`` (default 0.3) scales it: 0 < k_b < 1
+  partial compensation (full compensation with a delayed estimate is
+  marginally stable), negative values add apparent inertia.
 
 Each term is switchable (:class:`RenderingConfig`).  Efforts on passive joints
 are dropped (those joints have no actuator).  The effort goes through the
@@ -100,6 +101,7 @@ class AccelerationEstimator:
         return self._a.copy()
 
     def reset(self) -> None:
+        """Forget the history: zero estimate; the next sample restarts the filters."""
         self._a[:] = 0.0
         self._t = None
 

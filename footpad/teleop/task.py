@@ -128,11 +128,13 @@ class TaskConfig:
 
     @property
     def phase_durations(self) -> dict[str, float]:
+        """Duration [s] of each phase a..f (2, 4, 6, 4, 4.5, 5.5 s times ``duration_scale``)."""
         base = {"a": 2.0, "b": 4.0, "c": 6.0, "d": 4.0, "e": 4.5, "f": 5.5}
         return {k: v * self.duration_scale for k, v in base.items()}
 
     @property
     def duration(self) -> float:
+        """Total simulated time of the task [s] (26 s at ``duration_scale = 1``)."""
         return sum(self.phase_durations.values())
 
 
@@ -188,6 +190,7 @@ class TaskWorld:
         return sol
 
     def box_position(self) -> NDArray[np.float64]:
+        """Centre of the box [m], arm world frame."""
         return np.array(self.world.client.getBasePositionAndOrientation(self.box)[0])
 
     def add_load(self, mass: float) -> None:
@@ -209,6 +212,7 @@ class TaskWorld:
                                                 world.pb.WORLD_FRAME)
 
     def close(self) -> None:
+        """Disconnect the pybullet world (arms, box, table)."""
         self.world.close()
 
 
@@ -318,6 +322,8 @@ class Script:
         self.start = self._last.copy()
 
     def move(self, t0: float, t1: float, point: Any) -> "Script":
+        """Append a minimum-jerk move from the previous point to ``point`` [m, robot
+        frame] over ``t0 .. t1`` [s]; returns ``self`` for chaining."""
         p = np.asarray(point, dtype=float)
         self.moves.append((t0, t1, self._last.copy(), p))
         self._last = p

@@ -107,9 +107,11 @@ class PointMassArm:
         self.t += self.period
 
     def clock(self) -> float:
+        """Simulated time [s] (advanced by :meth:`step`)."""
         return self.t
 
     def close(self) -> None:
+        """Zero the command (force, or velocity target) and mark the arm closed; idempotent."""
         self._force = np.zeros(3)
         self._vel_target = None if self.control == "force" else np.zeros(3)
         self._closed = True

@@ -282,6 +282,7 @@ class PybulletArm:
         self._compute_torque()
 
     def command_velocity(self, velocity: ArrayLike, angular_velocity: ArrayLike | None = None) -> None:
+        """Not available: this arm is torque-controlled (raises StateError; use :meth:`command_force`)."""
         raise StateError(f"arm {self.name} is torque-controlled; use command_force()")
 
     def step(self) -> None:
@@ -291,6 +292,7 @@ class PybulletArm:
         self.world._request_step(self)
 
     def clock(self) -> float:
+        """Simulated time of the world [s]."""
         return self.world.t
 
     def close(self) -> None:
