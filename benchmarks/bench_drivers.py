@@ -51,7 +51,6 @@ Columns: median and p99 of per-call wall times [us], the goal, goal / median
 from __future__ import annotations
 
 import argparse
-import gc
 import os
 import signal
 import platform as _platform
@@ -65,29 +64,14 @@ from typing import Callable
 
 import numpy as np
 
+from _common import time_calls
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def _time(fn: Callable[[], object], n: int, warmup: int = 50, between: Callable[[], object] | None = None) -> np.ndarray:
-    for _ in range(warmup):
-        fn()
-        if between is not None:
-            between()
-    out = np.empty(n)
-    clock = time.perf_counter
-    gc_was = gc.isenabled()
-    gc.disable()
-    try:
-        for i in range(n):
-            t0 = clock()
-            fn()
-            out[i] = clock() - t0
-            if between is not None:
-                between()
-    finally:
-        if gc_was:
-            gc.enable()
-    return out
+    """Per-call wall times [s], garbage collector off (see ``_common.time_calls``)."""
+    return time_calls(fn, n, warmup, disable_gc=True, between=between)
 
 
 PACKED_DI = 16  #: the packed-inputs layout: digital inputs also in input register 16 (16 per register)
