@@ -57,7 +57,6 @@ import platform as _platform
 import subprocess
 import sys
 import tempfile
-import time
 import uuid
 from pathlib import Path
 from typing import Callable

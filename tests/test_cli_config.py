@@ -4,7 +4,6 @@ emulators named by the setup files (examples/setup.toml and small variants)."""
 
 from __future__ import annotations
 
-import json
 import re
 import socket
 from pathlib import Path
