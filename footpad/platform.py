@@ -102,6 +102,11 @@ class Platform(abc.ABC):
 
     #: what this backend supports (override in subclasses)
     capabilities: Capabilities = Capabilities()
+    #: True for a backend whose plant moves only inside its own ``step()``
+    #: (the lockstep twin): the decision on a new sample may wait for the
+    #: first command on it or, if none comes, for :meth:`_decide_pending`,
+    #: which the backend calls before its plant moves again
+    _defers_ticks: bool = False
 
     def __init__(self, spec: PlatformSpec, url: str = "", *, period: float = 0.001,
                  safety: SafetyConfig | dict[str, Any] | str | None = None) -> None:
@@ -122,6 +127,7 @@ class Platform(abc.ABC):
         self._applied = np.zeros(N_JOINTS)  # what the device applies (its _write_effort answer)
         self._written: list[float] = list(_ZEROS)  # the last effort written, as floats
         self._decision: Decision | None = None
+        self._undecided = False  # a sample was ingested and its decision waits (see _defers_ticks)
         self._procedure: object | None = None  # the running procedure's token
         self._actuated_idx = tuple(i for i in range(N_JOINTS) if spec.joints.actuated[i])
         self._passive_idx = tuple(i for i in range(N_JOINTS) if not spec.joints.actuated[i])
@@ -436,7 +442,16 @@ class Platform(abc.ABC):
             self._decide(None)
         else:
             self._take_faults(dev)  # a repeated sample can still carry a fault (a link that just failed)
+            if self._undecided:
+                self._check_pending()
         return self._make_state(dev)
+
+    def _check_pending(self) -> None:
+        """The latching checks on a sample whose decision waits: its faults
+        show in the state read now; a fault decides (zero, or the brake) at once."""
+        q, dq, homed = self._newest_lists
+        if self._supervisor.check(self.clock(), self._mode, self._seq, q, dq, homed):
+            self._decide(None)
 
     def _ingest(self, dev: DeviceReading) -> None:
         """Take a new device sample: the sample counter, its faults."""
@@ -499,7 +514,7 @@ class Platform(abc.ABC):
         with self._lock:
             self._check_open()
             mode = self._mode
-            nonzero = any(v != 0.0 for v in vals)
+            nonzero = any(vals)  # floats: 0.0 and -0.0 are false (NaN was refused above)
             if mode is not Mode.ENABLED:
                 if not nonzero:
                     if self._procedure is None:  # a zero outside ENABLED: hold zero
@@ -594,6 +609,7 @@ class Platform(abc.ABC):
         otherwise when the effort changed."""
         if self.closed:
             return
+        self._undecided = False
         if self._newest is None:
             self._ingest(self._read_device())
         q, dq, homed = self._newest_lists
@@ -635,18 +651,36 @@ class Platform(abc.ABC):
     def _cycle(self) -> None:
         """A new sample is there (the backend calls this): the supervisor
         decides on it (watchdog, stale telemetry, walls, thermal, velocity)
-        even when the user's loop has stopped, then the cycle hooks run."""
+        even when the user's loop has stopped, then the cycle hooks run.
+
+        On a backend that :attr:`_defers_ticks` (its plant moves only in its
+        own ``step()``) and has no hooks, the decision waits: the first
+        command on the sample makes it, or else :meth:`_decide_pending`
+        before the plant moves again -- one decision per cycle instead of
+        two, and the plant integrates exactly the effort it would otherwise.
+        A :meth:`read` in between runs the sample's latching checks, so the
+        state it returns shows the sample's faults."""
         with self._lock:
             if self.closed:
                 return
             dev = self._read_device()
             self._ingest(dev)
+            if self._defers_ticks and not self._hooks:
+                self._undecided = True
+                return
             self._decide(None)
             if not self._hooks:
                 return
             state = self._make_state(dev)
             for hook in tuple(self._hooks):
                 hook(self, state)
+
+    def _decide_pending(self) -> None:
+        """Make the decision a deferred sample still waits for (a backend
+        that :attr:`_defers_ticks` calls this, under the lock, before its
+        plant moves)."""
+        if self._undecided:
+            self._decide(None)
 
     def step(self) -> None:
         """Wait for the next control period (wall clock).  Lockstep backends

@@ -340,7 +340,8 @@ def test_procedures_own_the_effort_and_nothing_public_turns_walls_off() -> None:
             with pytest.raises(footpad.StateError, match="procedure owns"):
                 p.command_effort([1.0, 0.0, 0.0, 0.0, 0.0])
             ctl.command_effort([1.0, 0.0, 0.0, 0.0, 0.0])
-            p.step()
+            p.step()  # the first period: the ramp starts at 0
+            p.step()  # the held request, decided on the newest sample before the physics moves
             assert p.twin.effort[0] != 0.0
         assert p.mode is Mode.IDLE and np.all(p.twin.effort == 0.0)
         with pytest.raises(footpad.StateError, match="no longer owns"):

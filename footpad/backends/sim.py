@@ -71,7 +71,15 @@ class SimPlatform(Platform):
 
     ``step()`` advances one control period: in lockstep mode (default) as
     fast as the machine allows, in realtime mode paced to the wall clock.
-    :meth:`clock` is the simulated time in both modes."""
+    :meth:`clock` is the simulated time in both modes.
+
+    The plant moves only inside :meth:`step`, so the supervisor's decision
+    on a new sample waits for the first command on it or for the next
+    ``step()`` (see :meth:`~footpad.platform.Platform._cycle`); step the
+    platform, not ``platform.twin``, or the twin integrates an effort
+    decided on the sample before."""
+
+    _defers_ticks = True
 
     def __init__(
         self,
@@ -195,6 +203,7 @@ class SimPlatform(Platform):
         pacing if more than 10 periods behind)."""
         with self._lock:
             self._check_open()
+            self._decide_pending()  # the effort the physics integrates is decided on the newest sample
             twin = self.twin
             twin.step()
             self.sensors.sample(twin.joint_positions())

@@ -315,7 +315,9 @@ def _jp_scalar(a3: float, d5: float, a6: float, th: float, ph: float, ps: float)
     """J_p (3, 5) of one configuration, built as one array from plain floats."""
     sin, cos = math.sin, math.cos
     flat = _jp_flat(a3, d5, a6, sin(th), cos(th), sin(ph), cos(ph), sin(ps), cos(ps))
-    return np.array(flat).reshape(3, 5)  # a flat list converts twice as fast as nested rows
+    J = np.array(flat)  # a flat list converts faster than nested rows
+    J.shape = (3, 5)  # in place: no view object
+    return J
 
 
 def _geometric_jacobian(q: NDArray[np.float64], spec: PlatformSpec | None) -> NDArray[np.float64]:

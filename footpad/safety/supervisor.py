@@ -255,10 +255,7 @@ class Supervisor:
         sample counter ``seq``, joint positions ``q`` and velocities ``dq``
         [SI], ``homed`` flags, faults the platform reports (latched ones are
         mirrored) and a new request ``req`` (None: hold the last one)."""
-        t, dt = self._advance_time(t)
-        self._charge_thermal(dt)
-        effort_mode = mode in EFFORT_MODES
-        self._track_session(t, effort_mode, seq, req is None)
+        t, effort_mode = self._begin(t, mode, seq, req is None)
         n_before = len(self._latched)
         for f in reported:
             if f.latched and not any(g.code == f.code and g.axis == f.axis for g in self._latched):
@@ -297,7 +294,31 @@ class Supervisor:
         self._last = decision
         return decision
 
+    def check(self, t: float, mode: Mode, seq: int, q: list[float], dq: list[float],
+              homed: list[bool]) -> tuple[Fault, ...]:
+        """The per-sample half of a decision, without shaping effort: the
+        clock, the thermal charge, the session and the latching checks
+        (non-finite state, watchdog, stale telemetry, velocity) on the sample
+        ``(t, seq, q, dq, homed)``.  Returns the faults it latched.  A
+        :meth:`decide` at the same ``t`` afterwards repeats the checks (they
+        are idempotent) and shapes the effort.  The platform uses it to report
+        a sample's faults before the decision on it is due."""
+        t, effort_mode = self._begin(t, mode, seq, True)
+        n_before = len(self._latched)
+        if effort_mode:
+            self._check_latching(t, q, dq, homed)
+        return tuple(self._latched[n_before:])
+
     # ------------------------------------------------------------ internals
+
+    def _begin(self, t: float, mode: Mode, seq: int, holding: bool) -> tuple[float, bool]:
+        """The start of every decision or check: advance the clock, charge the
+        thermal budget, track the session.  Returns ``(t, effort_mode)``."""
+        t, dt = self._advance_time(t)
+        self._charge_thermal(dt)
+        effort_mode = mode in EFFORT_MODES
+        self._track_session(t, effort_mode, seq, holding)
+        return t, effort_mode
 
     def _advance_time(self, t: float) -> tuple[float, float]:
         """``(t, dt)``: a clock that went backwards counts as no time elapsed."""
