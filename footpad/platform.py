@@ -557,8 +557,9 @@ class Platform(abc.ABC):
         """The joint effort :meth:`command_force` would request (nothing sent)."""
         F = validate_vector(force, 3, "force")
         if q is None:
-            sample = self._newest
-            qv = sample.q if sample is not None else self.read().q
+            if self._newest is None:
+                self.read()
+            qv = np.array(self._newest_lists[0])  # the supervisor's copy: a state's q the user changed is not it
         else:
             qv = validate_vector(q, N_JOINTS, "q")
         tau = kinematics.jacobian(qv, self.spec).T @ F

@@ -175,6 +175,18 @@ def test_force_to_effort_is_jacobian_transpose(F, theta_torque):
     assert np.allclose(tau, expected, atol=1e-5)
 
 
+def test_force_to_effort_uses_the_sample_not_a_state_the_user_changed():
+    """A state's arrays are the user's: changing one in place must not move
+    the configuration command_force maps through."""
+    with footpad.open("sim://right?homed=1", safety=LENIENT) as p:
+        state = p.read()  # the first read takes the sample itself
+        before = p.force_to_effort([1.0, 2.0, 3.0], gravity=True)
+        expected = p.force_to_effort([1.0, 2.0, 3.0], gravity=True, q=state.q.copy())
+        state.q[:] = [0.1, -0.1, 0.5, 0.2, 0.2]  # the user's own edit of the state they read
+        after = p.force_to_effort([1.0, 2.0, 3.0], gravity=True)
+        assert np.array_equal(before, expected) and np.array_equal(after, before)
+
+
 def test_command_force_gravity_holds_the_five_dof_pedal():
     """command_force(0) = gravity compensation: on an all-motorised twin the
     pedal stays still (1e-4) for 0.5 s; the physics, not the formula, is checked."""
