@@ -23,6 +23,7 @@ Sources quoted in comments:
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import typing
 from dataclasses import dataclass, fields
@@ -626,8 +627,15 @@ def _convert(tp: Any, value: Any, path: str) -> Any:
     raise TypeError(f"unsupported spec field type {tp!r} at {path}")  # pragma: no cover
 
 
+@functools.cache
+def _type_hints(cls: type) -> dict[str, Any]:
+    """The resolved field annotations of a spec dataclass (fixed by its class
+    definition; resolving them is most of a spec load's time)."""
+    return typing.get_type_hints(cls)
+
+
 def _build(cls: Any, data: dict[str, Any], prefix: str) -> Any:
-    hints = typing.get_type_hints(cls)
+    hints = _type_hints(cls)
     known = {f.name: f for f in fields(cls)}
     for key in data:
         if key not in known:
