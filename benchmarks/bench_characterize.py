@@ -11,6 +11,7 @@ the simulated time and what was recovered next to the truth.
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
 from dataclasses import replace
@@ -63,8 +64,9 @@ def main() -> None:
     cpu = time.process_time() - cpu0
     print(summary(res))
     print(f"report: {out / 'report.md'}")
-    print(f"full characterize of {url}: {res.sim_time:.1f} s simulated, {wall:.1f} s wall, {cpu:.1f} s CPU "
-          f"(goal < 120 s wall) -> {'OK' if wall < 120 else 'MISSED'}")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"full characterize of {url}: {res.sim_time:.1f} s simulated, {wall:.1f} s wall, {cpu:.1f} s CPU, "
+          f"load average {load:.1f} on {os.cpu_count()} cores (goal < 120 s wall) -> {'OK' if wall < 120 else 'MISSED'}")
 
 
 if __name__ == "__main__":

@@ -143,3 +143,66 @@ def test_interrupt_leaves_zero_effort_and_keeps_what_was_measured() -> None:
         assert p.mode is Mode.IDLE
         assert "d2" in res.friction and "theta" not in res.friction
         assert res.friction["d2"].terms.viscous == pytest.approx(2.0, rel=0.15)
+
+
+STRIBECK_SPEEDS = (0.02, 0.035, 0.05, 0.08, 0.13, 0.2)  # m/s: three below 1.25 v_s, three above
+
+
+@pytest.mark.parametrize("stribeck", [True, False])
+def test_stribeck_term_reported_only_when_the_data_resolve_it(tmp_path: Path, stribeck: bool) -> None:
+    """d2 of a twin with 3 N Coulomb, 5 N s/m viscous and (or not) a 2 N Stribeck
+    term at v_s = 0.04 m/s (through the model file).  With it, the F-test
+    reports it and recovers F_s and v_s within 10 % (their 95 % intervals
+    contain the truth), Coulomb and viscous within 10 %; without it, it is not
+    reported and the file carries no Stribeck keys."""
+    text = "[friction.d2]\ncoulomb = 3.0\nviscous = 5.0\n"
+    if stribeck:
+        text += "stribeck_force = 2.0\nstribeck_velocity = 0.04\n"
+    path = tmp_path / "stribeck.toml"
+    path.write_text(text)
+    cfg = CharacterizeConfig.quick_config(axes=("d2",), linear_speeds=STRIBECK_SPEEDS, settle=0.3, window=0.15)
+    res = _identify(f"sim://right?homed=1&model={path}", ("friction",), cfg)
+    fr = res.friction["d2"]
+    t = fr.terms
+    assert t.coulomb == pytest.approx(3.0, rel=0.10) and t.viscous == pytest.approx(5.0, rel=0.10), fr.notes
+    saved = res.identified().to_dict()["friction"]["d2"]
+    if stribeck:
+        assert fr.stribeck_F > fr.stribeck_F_crit, fr.notes
+        assert t.stribeck_force == pytest.approx(2.0, rel=0.10), fr.notes
+        assert t.stribeck_velocity == pytest.approx(0.04, rel=0.10), fr.notes
+        assert t.stribeck_force_ci[0] < 2.0 < t.stribeck_force_ci[1]
+        assert t.stribeck_velocity_ci[0] < 0.04 < t.stribeck_velocity_ci[1]
+        assert "Stribeck resolved" in fr.notes[-1]
+        assert saved["stribeck_force"] == t.stribeck_force and len(saved["stribeck_velocity_ci"]) == 2
+    else:
+        assert fr.stribeck_F < fr.stribeck_F_crit, fr.notes
+        assert t.stribeck_force == 0.0 and t.stribeck_force_ci is None
+        assert "Stribeck not resolved" in fr.notes[-1]
+        assert not any(k.startswith("stribeck") for k in saved)
+
+
+def test_stribeck_decision_is_a_5_percent_test_on_noisy_points() -> None:
+    """The rule is a statistical test, not a tuned threshold: on synthetic points
+    with Gaussian noise of known sigma (the windows' standard error), a plain
+    Coulomb + viscous truth is reported as Stribeck in about 5 % of the draws
+    at most, and a Stribeck term of 10 sigma is found in nearly all of them."""
+    from footpad.characterize.friction import FrictionPoint, fit_friction
+    from footpad.characterize.stats import f2_quantile
+
+    rng = np.random.default_rng(1)
+    # F(2, d) quantile against draws of (chi2_2 / 2) / (chi2_d / d)
+    for d in (3, 7, 20):
+        draws = (rng.chisquare(2, 200_000) / 2) / (rng.chisquare(d, 200_000) / d)
+        assert np.mean(draws > f2_quantile(0.95, d)) == pytest.approx(0.05, abs=0.003)
+    v = np.array([s * x for x in (0.02, 0.035, 0.05, 0.08, 0.13, 0.2) for s in (1, -1)])
+    sigma = 0.05
+
+    def resolved(fs: float) -> bool:
+        F = np.sign(v) * (3.0 + fs * np.exp(-(v / 0.04) ** 2)) + 5.0 * v + 0.1 + rng.normal(0, sigma, v.size)
+        fit = fit_friction("d2", [FrictionPoint(float(a), float(b), sigma, 100) for a, b in zip(v, F)])
+        return fit.terms.stribeck_force > 0
+
+    false_positive = np.mean([resolved(0.0) for _ in range(300)])
+    power = np.mean([resolved(10 * sigma) for _ in range(100)])
+    assert false_positive <= 0.05 + 3 * math.sqrt(0.05 * 0.95 / 300)
+    assert power >= 0.9

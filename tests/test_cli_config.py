@@ -296,7 +296,7 @@ class _Stop(Exception):
     pass
 
 
-def test_demo_reports_what_of_the_setup_it_cannot_apply(tmp_path, monkeypatch):
+def test_demo_applies_the_setup_and_lists_what_it_does_not_use(tmp_path, monkeypatch):
     seen = []
 
     def fake_run_task(config, progress=None):
@@ -308,18 +308,21 @@ def test_demo_reports_what_of_the_setup_it_cannot_apply(tmp_path, monkeypatch):
     assert isinstance(r.exception, _Stop), r.output
     text = " ".join(r.output.split())
     assert "example bench (twins)" in text
-    assert "left spec: the paper default" in text
-    assert "right spec (paper default (right) + overrides): differs from the paper default -- not applied" in text
-    assert "right telefunctioning: sets robot_origin -- not applied" in text
+    assert "left spec: paper default (left) -- applied to the left twin" in text
+    assert "right spec: paper default (right) + overrides -- applied to the right twin" in text
+    assert "right telefunctioning: preset paper, robot_origin [0.5, -0.3, 0.4] -- applied" in text
     assert "sensor: netft at 192.168.1.1:49152 -- not used" in text
+    assert seen[-1].specs["right"].name == "right platform, bench A"
+    assert seen[-1].telefunctioning["right"].robot_origin == (0.5, -0.3, 0.4)
     cfg = write(tmp_path, '[right]\nurl = "sim://right"\n[safety.right]\nramp_time = 0.3\n')
     r = invoke("demo", "--config", cfg, "--no-plot", "--out", str(tmp_path / "d"))
     text = " ".join(r.output.split())
-    assert "right safety: overrides ramp_time -- not applied" in text
+    assert "right safety: ramp_time = 0.3 -- applied" in text
     assert "left safety: no overrides" in text
-    assert "right telefunctioning: the paper preset" in text
+    assert "right telefunctioning: none in the file" in text
+    assert seen[-1].safety["right"].ramp_time == 0.3 and "left" not in seen[-1].safety
     assert len(seen) == 2
-    assert "not applied" in flat(invoke("demo", "--help").output)
+    assert "Applied to the task" in flat(invoke("demo", "--help").output)
 
 
 def test_demo_that_drops_the_box_exits_1_with_the_message_on_stderr(tmp_path, monkeypatch):

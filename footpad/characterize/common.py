@@ -21,6 +21,12 @@ from footpad.procedures.control import ProcedureControl
 from footpad.safety import SafetyConfig
 
 
+MOVE_SPEED: tuple[float, ...] = (0.2, 0.2, 1.0, 1.0, 1.0)
+"""Speed of the moves between measurements [m/s, rad/s] (the cosine move's peak
+velocity is about this): a third of :func:`characterize_safety`'s linear velocity
+threshold, a fifth of its rotational one."""
+
+
 class Interrupted(Exception):
     """The run was stopped (Ctrl-C or ``should_stop``); what was measured is kept."""
 
@@ -43,7 +49,10 @@ class CharacterizeConfig:
     multiples of the axis' physical damping b, ``zwidth_growth_tol`` [1/s]
     the decay rate above which an oscillation counts as sustained,
     ``zwidth_abort`` the penetration (x offset) that stops a trial at once,
-    ``zwidth_refine`` bisection steps after the first unstable trial.
+    ``zwidth_refine`` bisection steps after the first unstable trial,
+    ``zwidth_settled``: a trial whose oscillation amplitude (half the
+    peak-to-peak over a whole period) falls below this x the offset has
+    decayed: stable, ended early.
     Transparency: ``transparency_freqs`` [Hz] of the multisine,
     ``transparency_amplitude`` [N] per tone, ``transparency_period`` [s].
     ``quick``: the short version (for tests and benchmarks)."""
@@ -66,6 +75,7 @@ class CharacterizeConfig:
     zwidth_abort: float = 1.6
     zwidth_refine: int = 4
     zwidth_cycles: float = 10.0
+    zwidth_settled: float = 0.1
     transparency_axes: tuple[str, ...] = ("x", "y", "z")
     transparency_freqs: tuple[float, ...] = (0.5, 1.0, 2.0, 3.0, 5.0, 7.0, 10.0, 15.0, 20.0, 30.0)
     transparency_amplitude: tuple[float, float] = (0.5, 0.15)  # linear tip axes, z [N per tone]
@@ -170,6 +180,18 @@ class Loop:
         w, z = config.bandwidth, config.damping_ratio
         self.kp = self.m_diag * w * w
         self.kd = 2.0 * z * self.m_diag * w
+        self._passive = np.ones(N_JOINTS, dtype=bool)
+        self._passive[self.act] = False
+        self._g_state: Any = None
+        self._g: NDArray[np.float64] = np.zeros(N_JOINTS)
+
+    def gravity(self, s: Any) -> NDArray[np.float64]:
+        """The model gravity ``g(q)`` of state ``s`` [N, Nm] (computed once per state: the
+        law, the PD and the record share it; do not modify the array)."""
+        if s is not self._g_state:
+            self._g = np.asarray(self.dyn.gravity(np.asarray(s.q)), dtype=float)
+            self._g_state = s
+        return self._g
 
     def _update_velocity(self, s: Any) -> None:
         dt = float(s.t) - self._t_prev
@@ -185,16 +207,15 @@ class Loop:
         """``g(q) + M_ii ddq_ref + kp (q_ref - q) + kd (dq_ref - v)`` on the actuated joints
         (``axes``: only those indices get the PD; the others only gravity)."""
         q = np.asarray(s.q)
-        tau = np.array(self.dyn.gravity(q), dtype=float)
-        dq_ref = np.zeros(N_JOINTS) if dq_ref is None else dq_ref
-        fb = self.kp * (q_ref - q) + self.kd * (dq_ref - self.v)
+        tau = self.gravity(s).copy()
+        fb = self.kp * (q_ref - q) - self.kd * self.v
+        if dq_ref is not None:
+            fb += self.kd * dq_ref
         if ddq_ref is not None:
-            fb = fb + self.m_diag * ddq_ref
+            fb += self.m_diag * ddq_ref
         idx = self.act if axes is None else np.asarray(axes)
         tau[idx] += fb[idx]
-        passive = np.ones(N_JOINTS, dtype=bool)
-        passive[self.act] = False
-        tau[passive] = 0.0
+        tau[self._passive] = 0.0
         return tau
 
     def run(self, duration: float, law: Law) -> Record:
@@ -230,7 +251,7 @@ class Loop:
             Q[k] = s.q
             V[k] = self.v
             T[k] = applied
-            G[k] = self.dyn.gravity(np.asarray(s.q))
+            G[k] = self.gravity(s)
             W[k] = s.wrench
             p.step()
             if self.on_step is not None:
@@ -245,8 +266,8 @@ class Loop:
         """Hold ``q_ref`` (actuated joints) for ``duration`` [s]."""
         return self.run(duration, lambda t, s, v: self.pd(s, q_ref))
 
-    def move(self, q_from: NDArray[np.float64], q_to: NDArray[np.float64], speed: NDArray[np.float64] | float,
-             settle: float = 0.2) -> None:
+    def move(self, q_from: NDArray[np.float64], q_to: NDArray[np.float64],
+             speed: NDArray[np.float64] | tuple[float, ...] | float, settle: float = 0.2) -> None:
         """A smooth (cosine) move between two joint vectors at about ``speed``, then hold ``settle`` [s]."""
         dq = np.asarray(q_to) - np.asarray(q_from)
         sp = np.broadcast_to(np.asarray(speed, dtype=float), dq.shape)
@@ -276,5 +297,5 @@ def travel(platform: Any, index: int, margin: float) -> tuple[float, float]:
     return float(lo[index]) + margin, float(hi[index]) - margin
 
 
-__all__ = ["CharacterizeConfig", "Interrupted", "Loop", "Record", "axis_index", "characterize_safety",
+__all__ = ["MOVE_SPEED", "CharacterizeConfig", "Interrupted", "Loop", "Record", "axis_index", "characterize_safety",
            "effort_limit", "linear", "safe_center", "travel"]

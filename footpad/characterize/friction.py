@@ -14,10 +14,21 @@ The points of all speeds and both directions are fitted by least squares::
 
 ``c0`` takes up what does not change sign with v (a gravity-model error,
 an amplifier offset).  The Stribeck model is kept only when the data
-resolve it: ``F_s``'s 95 % interval excludes 0 and the residual sum of
-squares falls by more than half (``v_s`` by a grid search; its interval
-is not given).  Intervals are 95 %, t-based, from the residuals of the fit
-(with a floor: the standard error of a window's mean effort).
+resolve it, decided by a nested-model F-test at 5 %: with ``v_s``
+profiled (a log grid over [v_min / 3, v_max], refined around the best
+point; ``F_s >= 0``, static friction above Coulomb, so a ``v_s`` where the
+free fit wants ``F_s < 0`` counts as the plain model), the Stribeck model
+has two parameters more (``F_s``, ``v_s``), and
+``F = ((SSE_0 - SSE_1) / 2) / s_1^2`` is compared with the 95 % quantile of
+F(2, n - 5), ``s_1^2`` the Stribeck fit's residual variance (floored, see
+below); besides, ``F_s``'s 95 % interval (at the best ``v_s``) must lie
+above 0.  ``v_s``'s interval is the profile-likelihood one: the ``v_s``
+whose SSE exceeds the minimum by at most ``s_1^2 F_0.95(1, n - 5)``.  Needs
+>= 8 points and >= 4 speeds (else "not tested").  Intervals are 95 %,
+t-based, from the residuals of the fit, with a floor on the residual
+standard deviation: the largest standard error of a window's mean effort
+(a noise-free simulation otherwise claims zero-width intervals and finds
+any sub-noise misfit "significant").
 
 Rotations (theta): one more slow pass each way over 80 % of the range; the
 mean of both directions (friction cancels) is the gravity torque, regressed
@@ -33,7 +44,7 @@ from typing import Any, Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from footpad.characterize.common import CharacterizeConfig, Loop, Record, axis_index, linear, travel
+from footpad.characterize.common import MOVE_SPEED, CharacterizeConfig, Loop, Record, axis_index, linear, travel
 from footpad.characterize.stats import ols
 from footpad.model.spec import N_JOINTS
 from footpad.sim.identified import FrictionTerms, ScaleTerm
@@ -53,8 +64,9 @@ class FrictionPoint:
 @dataclass
 class AxisFriction:
     """The friction identified on one axis (``terms``) and the points it came from;
-    ``gravity``: the gravity correction (theta only); ``stribeck_tested``: the
-    Stribeck fit was tried; ``stribeck_sse_ratio``: its SSE / the plain fit's."""
+    ``gravity``: the gravity correction (theta only); ``stribeck_sse_ratio``:
+    the Stribeck fit's SSE / the plain fit's; ``stribeck_F`` /
+    ``stribeck_F_crit``: the test's statistic and critical value (nan: not tested)."""
 
     axis: str
     terms: FrictionTerms
@@ -65,6 +77,8 @@ class AxisFriction:
     gravity: ScaleTerm | None = None
     gravity_points: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
     stribeck_sse_ratio: float = float("nan")
+    stribeck_F: float = float("nan")  #: the F statistic of the Stribeck test (nan: not tested)
+    stribeck_F_crit: float = float("nan")  #: its 95 % critical value, F_0.95(2, n - 5)
     window_time: float = 0.0
     notes: list[str] = field(default_factory=list)
 
@@ -124,7 +138,8 @@ def sweep_axis(loop: Loop, axis: str, config: CharacterizeConfig,
         start, end = mid - H, mid + H
         q_start = home.copy()
         q_start[i] = start
-        loop.move(np.array(loop.state.q), q_start, np.array([0.1, 0.1, 0.5, 0.5, 0.5]), settle=0.2)
+        # no settle of its own: each pass has `settle` s of constant velocity before its window
+        loop.move(np.array(loop.state.q), q_start, MOVE_SPEED, settle=0.05)
         for x0, x1 in ((start, end), (end, start)):
             T, prof = _profile(x0, x1, v, acc)
 
@@ -153,7 +168,7 @@ def sweep_axis(loop: Loop, axis: str, config: CharacterizeConfig,
                 points.append(FrictionPoint(slope, float(eff.mean()), float(eff.std(ddof=1) / math.sqrt(n)), n))
             if progress is not None:
                 progress(f"friction {axis}: {sgn * v:+.3g} {'m/s' if lin else 'rad/s'}")
-    loop.move(np.array(loop.state.q), home, np.array([0.1, 0.1, 0.5, 0.5, 0.5]), settle=0.1)
+    loop.move(np.array(loop.state.q), home, MOVE_SPEED, settle=0.1)
     return points, records, window_used, passes
 
 
@@ -172,30 +187,70 @@ def fit_friction(axis: str, points: list[FrictionPoint]) -> AxisFriction:
                        points=points, sigma=fit.sigma)
     speeds = np.unique(np.round(np.abs(v), 6))
     if len(v) >= 8 and len(speeds) >= 4:
-        best = None
-        for vs in np.geomspace(max(speeds.min() / 3, 1e-4), speeds.max(), 40):
-            Xs = np.stack([np.sign(v), np.sign(v) * np.exp(-(v / vs) ** 2), v, np.ones_like(v)], axis=1)
-            fs = ols(Xs, F, sigma_floor=floor)
-            if best is None or fs.sse < best[1].sse:
-                best = (vs, fs)
-        assert best is not None
-        vs, fs = best
-        out.stribeck_sse_ratio = fs.sse / fit.sse if fit.sse > 0 else float("nan")
-        if fs.beta[1] > 0 and fs.ci[1, 0] > 0 and out.stribeck_sse_ratio < 0.5:
-            out.terms = FrictionTerms(
-                coulomb=max(float(fs.beta[0]), 0.0), viscous=max(float(fs.beta[2]), 0.0),
-                stribeck_force=float(fs.beta[1]), stribeck_velocity=float(vs),
-                coulomb_ci=(float(fs.ci[0, 0]), float(fs.ci[0, 1])), viscous_ci=(float(fs.ci[2, 0]), float(fs.ci[2, 1])),
-                stribeck_force_ci=(float(fs.ci[1, 0]), float(fs.ci[1, 1])))
-            out.offset = float(fs.beta[3])
-            out.sigma = fs.sigma
-            out.notes.append(f"Stribeck resolved: v_s = {vs:.3g}, SSE ratio {out.stribeck_sse_ratio:.2f}")
-        else:
-            out.notes.append(f"Stribeck not resolved (SSE ratio {out.stribeck_sse_ratio:.2f}, F_s = {fs.beta[1]:.3g} "
-                             f"[{fs.ci[1, 0]:.3g}, {fs.ci[1, 1]:.3g}])")
+        _stribeck(out, v, F, fit, floor)
     else:
         out.notes.append("Stribeck not tested (needs >= 4 speeds per direction)")
     return out
+
+
+def _sse_profile(v: NDArray[np.float64], F: NDArray[np.float64], vs: NDArray[np.float64],
+                 sse0: float) -> NDArray[np.float64]:
+    """SSE of the Stribeck model's least-squares fit at each Stribeck velocity in
+    ``vs``, under ``F_s >= 0`` (where the free fit wants ``F_s < 0`` the constrained
+    optimum is ``F_s = 0``: the plain model's ``sse0``)."""
+    sgn = np.sign(v)
+    E = sgn[None, :] * np.exp(-(v[None, :] / vs[:, None]) ** 2)  # (G, n)
+    X = np.stack([np.broadcast_to(sgn, E.shape), E, np.broadcast_to(v, E.shape), np.ones_like(E)], axis=2)
+    beta = np.stack([np.linalg.lstsq(X[g], F, rcond=None)[0] for g in range(len(vs))])  # robust if E ~ 0
+    r = F[None, :] - np.einsum("gnk,gk->gn", X, beta)
+    sse = np.einsum("gn,gn->g", r, r)
+    return np.where(beta[:, 1] > 0, np.minimum(sse, sse0), sse0)
+
+
+def _stribeck(out: AxisFriction, v: NDArray[np.float64], F: NDArray[np.float64], fit0: Any, floor: float) -> None:
+    """The Stribeck test of :func:`fit_friction` (see the module docstring); updates ``out``."""
+    from footpad.characterize.stats import f2_quantile, t_quantile
+
+    speeds = np.abs(v)
+    grid = np.geomspace(max(speeds.min() / 3, 1e-4), speeds.max(), 40)
+    sse = _sse_profile(v, F, grid, fit0.sse)
+    k = int(np.argmin(sse))
+    fine = np.geomspace(grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)], 41)
+    sse_f = _sse_profile(v, F, fine, fit0.sse)
+    vs = float(fine[int(np.argmin(sse_f))])
+    sgn = np.sign(v)
+    Xs = np.stack([sgn, sgn * np.exp(-(v / vs) ** 2), v, np.ones_like(v)], axis=1)
+    n = len(v)
+    dof = n - 5  # F_c, F_s, v_s, b, c0
+    fs = ols(Xs, F, sigma_floor=floor)
+    sse1 = float(sse_f.min())  # under F_s >= 0: the plain model's SSE when no v_s gives F_s > 0
+    s2 = max(sse1 / dof, floor**2) if dof > 0 else float("inf")
+    stat = ((fit0.sse - sse1) / 2.0) / s2 if s2 > 0 else float("inf")
+    crit = f2_quantile(0.95, dof)
+    out.stribeck_sse_ratio = sse1 / fit0.sse if fit0.sse > 0 else float("nan")
+    out.stribeck_F, out.stribeck_F_crit = float(stat), float(crit)
+    # profile interval of v_s over both grids
+    all_vs = np.concatenate([grid, fine])
+    all_sse = np.concatenate([sse, sse_f])
+    inside = all_vs[all_sse <= sse1 + s2 * t_quantile(0.975, dof) ** 2] if dof > 0 else all_vs
+    vs_ci = (float(inside.min()), float(inside.max())) if inside.size else (vs, vs)
+    ci_fs = (float(fs.ci[1, 0]), float(fs.ci[1, 1]))
+    if stat > crit and fs.beta[1] > 0 and ci_fs[0] > 0:
+        out.terms = FrictionTerms(
+            coulomb=max(float(fs.beta[0]), 0.0), viscous=max(float(fs.beta[2]), 0.0),
+            stribeck_force=float(fs.beta[1]), stribeck_velocity=vs,
+            coulomb_ci=(float(fs.ci[0, 0]), float(fs.ci[0, 1])), viscous_ci=(float(fs.ci[2, 0]), float(fs.ci[2, 1])),
+            stribeck_force_ci=ci_fs, stribeck_velocity_ci=vs_ci)
+        out.offset = float(fs.beta[3])
+        out.offset_ci = (float(fs.ci[3, 0]), float(fs.ci[3, 1]))
+        out.sigma = fs.sigma
+        edge = " (interval reaches the grid's end: v_s poorly bounded)" if (
+            vs_ci[0] <= grid[0] or vs_ci[1] >= grid[-1]) else ""
+        out.notes.append(f"Stribeck resolved: F-test {stat:.3g} > F_0.95(2, {dof}) = {crit:.3g}; "
+                         f"v_s = {vs:.3g} [{vs_ci[0]:.3g}, {vs_ci[1]:.3g}]{edge}")
+    else:
+        out.notes.append(f"Stribeck not resolved: F-test {stat:.3g} vs F_0.95(2, {dof}) = {crit:.3g}, "
+                         f"F_s = {fs.beta[1]:.3g} [{ci_fs[0]:.3g}, {ci_fs[1]:.3g}] at v_s = {vs:.3g}")
 
 
 def gravity_from_passes(axis_i: int, passes: list[tuple[float, Record, float, float]], bins: int = 12
@@ -252,7 +307,7 @@ def gravity_sweep(loop: Loop, axis: str, config: CharacterizeConfig,
     home[loop.act] = 0.5 * (np.asarray(lo_all) + np.asarray(hi_all))[loop.act]
     q_start = home.copy()
     q_start[i] = mid - half
-    loop.move(np.array(loop.state.q), q_start, np.array([0.1, 0.1, 0.5, 0.5, 0.5]), settle=0.3)
+    loop.move(np.array(loop.state.q), q_start, MOVE_SPEED, settle=0.05)  # only the constant-velocity part is used
     passes = []
     for x0, x1 in ((mid - half, mid + half), (mid + half, mid - half)):
         T, prof = _profile(x0, x1, v, acc)
@@ -266,7 +321,7 @@ def gravity_sweep(loop: Loop, axis: str, config: CharacterizeConfig,
         passes.append(((1.0 if x1 > x0 else -1.0) * v, loop.run(T + 0.05, law), x0, x1))
         if progress is not None:
             progress(f"gravity {axis}: slow pass {passes[-1][0]:+.2g} rad/s")
-    loop.move(np.array(loop.state.q), home, np.array([0.1, 0.1, 0.5, 0.5, 0.5]), settle=0.1)
+    loop.move(np.array(loop.state.q), home, MOVE_SPEED, settle=0.1)
     return passes
 
 

@@ -28,7 +28,7 @@ from typing import Any, Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from footpad.characterize.common import CharacterizeConfig, Loop, Record, axis_index, linear, travel
+from footpad.characterize.common import MOVE_SPEED, CharacterizeConfig, Loop, Record, axis_index, linear, travel
 from footpad.characterize.friction import AxisFriction
 from footpad.characterize.stats import ols
 from footpad.model.spec import N_JOINTS
@@ -75,7 +75,7 @@ def chirp_axis(loop: Loop, axis: str, config: CharacterizeConfig) -> Record:
     lo_all, hi_all = loop.platform.free_range()
     home[loop.act] = 0.5 * (np.asarray(lo_all) + np.asarray(hi_all))[loop.act]
     home[i] = mid
-    loop.move(np.array(loop.state.q), home, np.array([0.1, 0.1, 0.5, 0.5, 0.5]), settle=0.3)
+    loop.move(np.array(loop.state.q), home, MOVE_SPEED, settle=0.3)
     cont = float(loop.platform.safety_config.continuous[i]) if loop.platform.safety_config.continuous else \
         float(loop.spec.ratings.nominal[i])
     a0 = config.chirp_effort * cont / loop.m_diag[i]

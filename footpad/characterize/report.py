@@ -37,13 +37,15 @@ def write_report(result: CharacterizeResult, out: str | Path, figures: bool = Tr
     if r.friction:
         lines += ["## Friction", "",
                   "Constant-velocity sweeps in both directions; fit `F = F_c sgn(v) + b v + c0` "
-                  "(+ Stribeck if resolved). 95 % intervals in brackets.", "",
+                  "(+ Stribeck `(F_c + F_s exp(-(v/v_s)^2)) sgn(v)` if an F-test at 5 % resolves it). "
+                  "95 % intervals in brackets.", "",
                   "| axis | Coulomb F_c | viscous b | offset c0 | Stribeck | residual std | window |",
                   "|---|---|---|---|---|---|---|"]
         for a, f in r.friction.items():
             eu, du, _vu = _units(a)
             t = f.terms
-            strib = (f"F_s {fmt_ci(t.stribeck_force, t.stribeck_force_ci)} {eu}, v_s {t.stribeck_velocity:.3g}"
+            strib = (f"F_s {fmt_ci(t.stribeck_force, t.stribeck_force_ci)} {eu}, "
+                     f"v_s {fmt_ci(t.stribeck_velocity, t.stribeck_velocity_ci)} {_vu}"
                      if t.stribeck_force else "not resolved")
             lines.append(f"| {a} | {fmt_ci(t.coulomb, t.coulomb_ci)} {eu} | {fmt_ci(t.viscous, t.viscous_ci)} {du} | "
                          f"{fmt_ci(f.offset, f.offset_ci)} {eu} | {strib} | {f.sigma:.3g} {eu} | {f.window_time:.2f} s |")

@@ -19,7 +19,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from footpad.characterize.common import CharacterizeConfig, Interrupted, Loop, safe_center
+from footpad.characterize.common import MOVE_SPEED, CharacterizeConfig, Interrupted, Loop, safe_center
 from footpad.characterize.friction import AxisFriction, identify_friction
 from footpad.characterize.inertia import AxisInertia, identify_inertia
 from footpad.characterize.transparency import AxisTransparency, identify_transparency
@@ -131,7 +131,7 @@ def characterize(platform: Any, tests: tuple[str, ...] = TESTS, config: Characte
                     foot = getattr(platform, "foot", None)
                     center = safe_center(platform)
                     center[3:] = np.asarray(platform.read().q)[3:]
-                    loop.move(np.array(platform.read().q), center, 0.1, 0.3)
+                    loop.move(np.array(platform.read().q), center, MOVE_SPEED, 0.3)
                     if foot is not None and hasattr(foot, "track"):
                         foot.track(platform.read().tip)  # the twin's foot holds its place on the pedal
                         loop.hold(center, 0.5)

@@ -47,6 +47,14 @@ def normal_quantile(p: float) -> float:
         (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1)
 
 
+def f2_quantile(p: float, dof: int) -> float:
+    """Quantile ``p`` of Fisher's F with (2, ``dof``) degrees of freedom (exact:
+    the CDF is ``1 - (1 + 2 x / dof)^(-dof / 2)``)."""
+    if dof < 1:
+        return float("inf")
+    return 0.5 * dof * ((1.0 - p) ** (-2.0 / dof) - 1.0)
+
+
 @dataclass
 class Fit:
     """An ordinary least-squares fit ``y = X beta``: estimates, standard
@@ -83,4 +91,4 @@ def ols(X: NDArray[np.float64], y: NDArray[np.float64], level: float = 0.95,
     return Fit(beta=beta, se=se, ci=ci, sigma=sigma, dof=dof, sse=sse)
 
 
-__all__ = ["Fit", "normal_quantile", "ols", "t_quantile"]
+__all__ = ["Fit", "f2_quantile", "normal_quantile", "ols", "t_quantile"]

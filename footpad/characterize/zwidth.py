@@ -14,6 +14,11 @@ computed every ``T = rate x platform.period`` from the encoder position
 stops at once, effort back to the hold), or the decay rate sigma of the
 oscillation (:func:`decay_rate`: log of each half cycle's RMS vs time) is
 above ``-zwidth_growth_tol`` (energy growth or a sustained oscillation).
+It is **stable** otherwise; it ends early, stable, once the penetration's
+peak-to-peak over a whole oscillation period is below 2 x ``zwidth_settled``
+x the offset (the oscillation has decayed by that factor about wherever it
+rests, which the decay rate over the full trial would call stable too:
+friction stopped it, or strong damping).
 
 The search per (axis, rate, B): K from a quarter of the ratings' bound
 ``K_cap`` (the largest K whose spring force at the abort penetration stays
@@ -155,7 +160,14 @@ def decay_rate(t: NDArray[np.float64], e: NDArray[np.float64], resolution: float
 
 def wall_trial(loop: Loop, axis: str, K: float, B: float, rate: int, config: CharacterizeConfig,
                q_wall: NDArray[np.float64], mass: float) -> Trial:
-    """One trial (see the module docstring); the axis is back on its hold after it."""
+    """One trial (see the module docstring).  It ends early, stable, once the
+    penetration's peak-to-peak over a whole period ``2 pi sqrt(M_ii / K)``
+    (consecutive blocks from the start) is below 2 x ``zwidth_settled`` x the
+    offset: the oscillation, about wherever it rests (friction, a gravity
+    error), has decayed by that factor -- a decay the full trial would
+    classify as stable too.  After an abort
+    the axis holds the wall position for 0.3 s; otherwise the next move
+    starts at once."""
     i = axis_index(axis)
     lin = linear(i)
     x0 = config.zwidth_offset[0] if lin else config.zwidth_offset[1]
@@ -166,35 +178,55 @@ def wall_trial(loop: Loop, axis: str, K: float, B: float, rate: int, config: Cha
     w = math.sqrt(max(K, 1e-9) / mass)
     duration = max(1.0, config.zwidth_cycles * 2 * math.pi / w)
     lim = float(loop.limit[i])
-    state = {"u": 0.0, "x_prev": float(loop.state.q[i]), "k": 0, "abort": "", "peak_u": 0.0, "peak_e": 0.0}
+    state: dict[str, Any] = {"u": 0.0, "x_prev": float(loop.state.q[i]), "k": 0, "abort": "", "peak_u": 0.0,
+                             "peak_e": 0.0, "t_block": 0.0, "lo": x0, "hi": x0}
     abort_e = config.zwidth_abort * x0
+    settled_e = config.zwidth_settled * x0
+    period = 2 * math.pi / w
+    qw = float(q_wall[i])
+    ts: list[float] = []
+    es: list[float] = []
 
     def law(t: float, s: Any, v: NDArray[np.float64]) -> NDArray[np.float64]:
         tau = loop.pd(s, q_wall)
         x = float(s.q[i])
-        e = x - q_wall[i]
+        e = x - qw
         if state["k"] % rate == 0:
             state["u"] = -K * e - B * (x - state["x_prev"]) / T
             state["x_prev"] = x
         state["k"] += 1
         u = state["u"]
-        state["peak_e"] = max(state["peak_e"], abs(e))
-        total = float(loop.dyn.gravity(np.asarray(s.q))[i]) + u
-        if abs(e) > abort_e or abs(total) > lim:
-            state["abort"] = "penetration" if abs(e) > abort_e else "effort"
+        ae = abs(e)
+        state["peak_e"] = max(state["peak_e"], ae)
+        total = float(loop.gravity(s)[i]) + u
+        if ae > abort_e or abs(total) > lim:
+            state["abort"] = "penetration" if ae > abort_e else "effort"
             raise _Abort()
+        if t - state["t_block"] >= period:  # one whole period: its peak-to-peak
+            if state["hi"] - state["lo"] < 2.0 * settled_e:
+                raise _Settled()
+            state["t_block"], state["lo"], state["hi"] = t, e, e
+        elif e < state["lo"]:
+            state["lo"] = e
+        elif e > state["hi"]:
+            state["hi"] = e
+        ts.append(t)
+        es.append(e)
         tau[i] = total
-        state["peak_u"] = max(state["peak_u"], abs(tau[i]))
+        state["peak_u"] = max(state["peak_u"], abs(total))
         return tau
 
+    res = loop.spec.sensing.scale[i]
     try:
         rec = loop.run(duration, law)
     except _Abort:
         loop.hold(q_wall, 0.3)
         return Trial(K, B, float("inf"), False, state["abort"], state["peak_u"], state["peak_e"])
-    res = loop.spec.sensing.scale[i]
+    except _Settled:
+        sigma, _ = decay_rate(np.asarray(ts), np.asarray(es), res)
+        return Trial(K, B, sigma, True, f"settled (amplitude < {config.zwidth_settled:g} x offset over "
+                     f"{state['t_block']:.2f}-{state['t_block'] + period:.2f} s)", state["peak_u"], state["peak_e"])
     sigma, npk = decay_rate(rec.t, rec.q[:, i] - q_wall[i], res)
-    loop.hold(q_wall, 0.2)
     if not math.isfinite(sigma):
         # too few peaks: overdamped or decayed below the resolution -> stable
         return Trial(K, B, float("nan"), True, f"decayed ({npk} peaks)", state["peak_u"], state["peak_e"])
@@ -204,6 +236,10 @@ def wall_trial(loop: Loop, axis: str, K: float, B: float, rate: int, config: Cha
 
 
 class _Abort(Exception):
+    pass
+
+
+class _Settled(Exception):
     pass
 
 

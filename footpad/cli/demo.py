@@ -6,69 +6,29 @@ through load and hammering (phases a-f), with the arms' contact force
 rendered back on the feet.  Prints the paper's metrics next to the paper's
 figures and writes a results figure (PNG) and the log (``.npz`` + CSV).
 
-``--config SETUP.toml``: the simulated task (:class:`footpad.teleop.task.TaskConfig`)
-has no field for platform specs, safety overrides or telefunctioning maps --
-it opens ``sim://left`` / ``sim://right`` with the twin's paper specs and
-anchors the paper telefunctioning preset at its own box and arm poses.  The
-setup file is therefore validated and every part of it that differs from what
-the task uses is listed as *not applied* before the run.
+``--config SETUP.toml`` applies the lab's setup file to the task
+(:func:`footpad.teleop.task.setup.apply_setup`): each side's twin opens with
+the file's spec and its safety overrides (``footpad.open(url, spec=...,
+safety=...)``), the telefunctioning maps are the file's (origins it leaves
+unset anchored at the task's poses), and a ``sim://<side>?model=FILE`` URL
+gives that twin its identified model.  What was applied, and what the task
+does not use (hardware URLs, the sensor, the network), is printed before
+the run.  Without ``--config`` the task is exactly the default one.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Optional
+from typing import Optional
 
 import typer
 
 from footpad.cli._common import config_option, footpad_errors, load_config
 
-_CONFIG_EFFECT = ("Validated and compared with the task: the simulated task cannot take the file's specs, "
-                  "safety overrides or telefunctioning maps (TaskConfig has no such fields), so each part that "
-                  "differs from the task's paper defaults is listed as 'not applied'.")
-
-
-def setup_notes(setup: Any) -> list[str]:
-    """What of ``setup`` (a :class:`footpad.tools.setup_file.Setup`) the simulated task
-    uses, one line per part: specs, safety overrides, telefunctioning, sensor."""
-    from dataclasses import fields
-    from footpad.tools.setup_file import TelefunctioningConfig
-    from footpad.model.spec import PlatformSpec
-
-    notes = []
-    for side in ("left", "right"):
-        cfg = getattr(setup, side)
-        if cfg is None or cfg.spec is None or cfg.spec == PlatformSpec.paper(side):  # type: ignore[arg-type]
-            notes.append(f"{side} spec: the paper default (as in the task)")
-        else:
-            notes.append(f"{side} spec ({cfg.spec_source}): differs from the paper default -- not applied "
-                         "(the task's twins use the paper specs)")
-    from footpad.safety.config import SafetyConfig
-
-    defaults = SafetyConfig()
-    for side in ("left", "right"):
-        safety = setup.safety_config(side)
-        changed = [] if safety is None else [f.name for f in fields(safety)
-                                             if getattr(safety, f.name) != getattr(defaults, f.name)]
-        if not changed:
-            notes.append(f"{side} safety: no overrides (the task uses the spec-derived defaults)")
-        else:
-            notes.append(f"{side} safety: overrides {', '.join(changed)} -- not applied "
-                         "(the task's platforms use the spec-derived defaults)")
-    for side in ("left", "right"):
-        tele = setup.telefunctioning.get(side)
-        default = TelefunctioningConfig(side=side)
-        keys = ("preset", "scale", "gain", "rotation", "platform_origin", "robot_origin")
-        changed = [k for k in keys if tele is not None and getattr(tele, k) != getattr(default, k)]
-        if not changed:
-            notes.append(f"{side} telefunctioning: the paper preset (as in the task)")
-        else:
-            notes.append(f"{side} telefunctioning: sets {', '.join(changed)} -- not applied (the task anchors "
-                         "the paper preset at its own box and arm poses)")
-    if setup.sensor is not None:
-        notes.append(f"sensor: {setup.sensor.kind} at {setup.sensor.host}:{setup.sensor.port} -- not used "
-                     "(the task's right twin simulates its F/T sensor; noise: --noise)")
-    return notes
+_CONFIG_EFFECT = ("Applied to the task: each side's spec and safety overrides (its twin opens with them), the "
+                  "telefunctioning maps (unset origins anchored at the task's poses) and the model of a "
+                  "sim://<side>?model=FILE URL; what was applied and what is not used (hardware URLs, the sensor, "
+                  "the network) is printed before the run.")
 
 
 MIN_DURATION = 0.5
@@ -109,8 +69,8 @@ def demo(
 ) -> None:
     """Run the paper's bipedal task in simulation and report its metrics.
 
-    With --config the setup file is validated and its parts the simulated
-    task cannot take (specs, safety, telefunctioning, sensor) are listed.
+    With --config the setup file's specs, safety overrides, telefunctioning
+    maps and twin models are applied (and printed) before the run.
     With --foxglove the run is streamed to Foxglove (ws://HOST:PORT)."""
     import contextlib
     from dataclasses import replace
@@ -129,13 +89,20 @@ def demo(
     import_pybullet()  # first import here, without pybullet's build-time banner (the arm world imports it plainly)
     console = Console()
     setup = load_config(setup_file)
-    if setup is not None:
-        console.print(f"setup {setup_file}" + (f" ({setup.name})" if setup.name else "") + ":", markup=False)
-        for line in setup_notes(setup):
-            console.print(f"  {line}", markup=False, highlight=False)
     config = TaskConfig(duration_scale=duration, seed=seed, ft_noise=noise, model=str(model) if model else None)
     if passive:
         config.controller = replace(config.controller, passive=True)
+    if setup is not None:
+        from footpad.teleop.task.setup import apply_setup
+
+        config, notes = apply_setup(config, setup)
+        console.print(f"setup {setup_file}" + (f" ({setup.name})" if setup.name else "") + ":", markup=False)
+        for line in notes:
+            console.print(f"  {line}", markup=False, highlight=False)
+    if split and (config.model or config.specs or config.safety or config.telefunctioning or config.models):
+        raise typer.BadParameter("the feet process of --split opens the default twins: the setup file's specs, "
+                                 "safety, telefunctioning and models (and --model) apply to the in-process task "
+                                 "only; run it without --split", param_hint="--split")
     console.print(f"footpad demo: bipedal task, {config.duration:.1f} s simulated, control at "
                   f"{1.0 / config.period:.0f} Hz (platforms and arm physics at 1 kHz)")
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.percentage:>5.1f}%"),

@@ -29,6 +29,7 @@ One job per module:
 :mod:`~footpad.teleop.task.log`            the per-cycle log and :class:`TaskResult` (``.npz`` / CSV format)
 :mod:`~footpad.teleop.task.run`            :func:`run_task`: the headless run
 :mod:`~footpad.teleop.task.plot`           :func:`plot_results`: the results figure
+:mod:`~footpad.teleop.task.setup`          :func:`apply_setup`: a lab's setup file applied to the task (``demo --config``)
 =========================================  =====================================================
 
 Import the names from their modules (this package re-exports nothing).

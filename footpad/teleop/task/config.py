@@ -9,10 +9,16 @@ contact-rich arm simulation stable and still finishes the demo fast.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from footpad.sim.foot import FootParams
 from footpad.teleop.ds_impedance import DSImpedanceConfig
 from footpad.teleop.rendering import RenderingConfig
+
+if TYPE_CHECKING:  # pragma: no cover
+    from footpad.model.spec import PlatformSpec
+    from footpad.safety.config import SafetyConfig
+    from footpad.tools.setup_file import TelefunctioningConfig
 
 
 @dataclass
@@ -44,7 +50,26 @@ class TaskConfig:
     how far past the box wall the feet push; the resulting force depends on
     the foot's yielding and the arms' impedance.  ``hammer_force`` /
     ``hammer_duration`` / ``hammer_count``: the impulses of phase e.
-    ``load``: masses added in phase d."""
+    ``load``: masses added in phase d.
+
+    What a lab's setup file gives (``footpad demo --config``,
+    :func:`footpad.teleop.task.setup.apply_setup`), per side (keys ``"left"``,
+    ``"right"``; a side absent from a dict keeps the default):
+
+    * ``specs``: the :class:`~footpad.model.spec.PlatformSpec` the side's twin
+      is opened with (default: the twin's paper spec of that side);
+    * ``safety``: the :class:`~footpad.safety.SafetyConfig` of the side's
+      supervisor, passed as ``footpad.open(url, safety=...)`` (default: the
+      spec-derived defaults);
+    * ``telefunctioning``: a
+      :class:`~footpad.tools.setup_file.TelefunctioningConfig` (preset, scale,
+      gain, rotation, origins); origins it leaves unset are anchored at the
+      task's poses (the platform's tip at the start -> the arm's ready pose),
+      as the default paper preset is;
+    * ``models``: an ``identified.toml`` path for the side's twin
+      (``sim://<side>?model=...``).  ``model`` (older, the right twin's) is
+      kept: it is used for the right side when ``models`` has no ``"right"``.
+    """
 
     period: float = 0.002
     duration_scale: float = 1.0
@@ -69,6 +94,16 @@ class TaskConfig:
     robot_ft: RobotFTConfig = field(default_factory=RobotFTConfig)
     metric_cutoff: float = 10.0  #: low-pass [Hz] of the filtered force RMSE (both signals, 2nd-order Butterworth)
     model: str | None = None  #: an identified.toml for the right twin (``sim://right?model=...``)
+    specs: "dict[str, PlatformSpec]" = field(default_factory=dict)  #: per side: the twin's spec
+    safety: "dict[str, SafetyConfig]" = field(default_factory=dict)  #: per side: supervisor settings
+    telefunctioning: "dict[str, TelefunctioningConfig]" = field(default_factory=dict)  #: per side: the maps
+    models: dict[str, str] = field(default_factory=dict)  #: per side: an identified.toml for the twin
+
+    def model_for(self, side: str) -> str | None:
+        """The identified.toml of ``side``'s twin (``models``, then ``model`` for the right; None: none)."""
+        if side in self.models:
+            return self.models[side]
+        return self.model if side == "right" else None
 
     @property
     def phase_durations(self) -> dict[str, float]:

@@ -6,7 +6,7 @@ import time
 from typing import Any, Callable
 
 from footpad.teleop.ds_impedance import DSImpedanceConfig
-from footpad.teleop.mapping import paper_preset
+from footpad.teleop.mapping import Telefunctioning, Upsilon, paper_preset
 from footpad.teleop.session import BipedalSession, TeleopSide
 from footpad.teleop.task.config import PHASES, TaskConfig
 from footpad.teleop.task.log import TaskLog, TaskResult
@@ -38,15 +38,14 @@ def run_task(config: TaskConfig | None = None, *, progress: Progress | None = No
     platforms: dict[str, Any] = {}
     try:
         for side in ("left", "right"):
-            url = f"sim://{side}?homed=1&seed={c.seed + (side == 'left')}&noise={c.ft_noise}"
-            p = footpad.open(url, foot=c.foot, **({"model": c.model} if c.model and side == "right" else {}))
+            p = footpad.open(twin_url(c, side), **twin_options(c, side))
             platforms[side] = p
             p.enable()
         sides = []
         for side in ("left", "right"):
             p = platforms[side]
             origin = p.read().tip
-            tf = paper_preset(side, platform_origin=origin, robot_origin=TaskWorld.READY[side])  # type: ignore[arg-type]
+            tf = task_telefunctioning(c, side, origin)
             sc = scripts[side]
             t_offset = p.clock()
             up = tf.upsilon
@@ -84,6 +83,49 @@ def run_task(config: TaskConfig | None = None, *, progress: Progress | None = No
     arrays = log.arrays()
     metrics = compute_metrics(arrays, windows, c, wall)
     return TaskResult(log=arrays, windows=windows, metrics=metrics, config=c)
+
+
+def twin_url(c: TaskConfig, side: str) -> str:
+    """The URL of ``side``'s twin in the task (homed; F/T noise and its seed from ``c``)."""
+    return f"sim://{side}?homed=1&seed={c.seed + (side == 'left')}&noise={c.ft_noise}"
+
+
+def twin_options(c: TaskConfig, side: str) -> dict[str, Any]:
+    """The ``footpad.open`` options of ``side``'s twin: the foot, and what ``c`` sets for
+    that side (``spec``, ``safety``, ``model``; absent ones are not passed: the defaults)."""
+    options: dict[str, Any] = {"foot": c.foot}
+    model = c.model_for(side)
+    if model:
+        options["model"] = model
+    if side in c.specs:
+        options["spec"] = c.specs[side]
+    if side in c.safety:
+        options["safety"] = c.safety[side]
+    return options
+
+
+def task_telefunctioning(c: TaskConfig, side: str, platform_origin: Any) -> Telefunctioning:
+    """The maps of ``side``: ``c.telefunctioning[side]`` (a
+    :class:`~footpad.tools.setup_file.TelefunctioningConfig`), with the origins it
+    leaves unset anchored at the task's poses -- ``platform_origin`` (the pedal tip
+    at the start [m], Sigma_0) maps to the arm's ready pose; without one the paper
+    preset so anchored."""
+    robot_origin = TaskWorld.READY[side]
+    cfg = c.telefunctioning.get(side)
+    if cfg is None:
+        return paper_preset(side, platform_origin=platform_origin, robot_origin=robot_origin)  # type: ignore[arg-type]
+    from dataclasses import replace
+
+    import numpy as np
+
+    tf = cfg.build()
+    up = tf.upsilon
+    up = Upsilon(rotation=up.rotation, scale=up.scale,
+                 platform_origin=(np.asarray(cfg.platform_origin, float) if cfg.platform_origin is not None
+                                  else np.asarray(platform_origin, float)),
+                 robot_origin=(np.asarray(cfg.robot_origin, float) if cfg.robot_origin is not None
+                               else np.asarray(robot_origin, float)))
+    return replace(tf, upsilon=up)
 
 
 class RobotFT:
@@ -143,4 +185,4 @@ def _phase_at(windows: dict[str, tuple[float, float]], t: float) -> int:
     return len(PHASES) - 1
 
 
-__all__ = ["Progress", "run_task"]
+__all__ = ["Progress", "run_task", "task_telefunctioning", "twin_options", "twin_url"]
