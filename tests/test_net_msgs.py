@@ -174,3 +174,125 @@ WRENCH_BYTES = bytes(TS.serialize_cdr(CASES[6][2], "geometry_msgs/msg/WrenchStam
 def test_strict_decoder_refuses(data: bytes, cls: type, why: str) -> None:
     with pytest.raises(cdr.MalformedSample, match=why):
         cdr.decode(cls, data)
+
+
+# ------------------------------------------------- the network process's precompiled packers
+
+
+@pytest.mark.parametrize("frame", ["footpad_right_base", "", "abc", "footpad_left_base_x"])
+def test_precompiled_packers_give_the_idlstruct_and_rosbags_bytes(frame: str) -> None:
+    """fastpack fills a template; its bytes must be cyclonedds' and rosbags' for any values."""
+    from footpad.net import fastpack
+
+    rng = np.random.default_rng(7)
+    names = ["d1", "d2", "theta", "phi", "psi"]
+    js_p, w_p, pose_p = (fastpack.JointStatePacker(frame, names), fastpack.WrenchStampedPacker(frame),
+                         fastpack.PoseStampedPacker(frame))
+    for t in [0.0, 0.9999999996, 1_766_000_000.123456, *rng.uniform(0, 2e9, 20)]:
+        st = msgs.stamp(float(t))
+        hdr = msgs.Header(st, frame)
+        rh = r_header(st.sec, st.nanosec, frame)
+        p, v, e = (rng.normal(size=5).tolist() for _ in range(3))
+        got = js_p.pack(float(t), p, v, e)
+        assert got == pad4(msgs.JointState(hdr, names, p, v, e).serialize())
+        assert got == pad4(TS.serialize_cdr(R["sensor_msgs/msg/JointState"](
+            header=rh, name=names, position=arr(p), velocity=arr(v), effort=arr(e)), "sensor_msgs/msg/JointState"))
+        w = rng.normal(size=6).tolist()
+        got = w_p.pack(float(t), w)
+        assert got == pad4(msgs.WrenchStamped(hdr, msgs.Wrench(msgs.Vector3(*w[:3]), msgs.Vector3(*w[3:]))).serialize())
+        assert got == pad4(TS.serialize_cdr(R["geometry_msgs/msg/WrenchStamped"](
+            header=rh, wrench=R["geometry_msgs/msg/Wrench"](force=r_vec("Vector3", *w[:3]),
+                                                           torque=r_vec("Vector3", *w[3:]))),
+            "geometry_msgs/msg/WrenchStamped"))
+        pose = rng.normal(size=7).tolist()
+        got = pose_p.pack(float(t), pose)
+        ref = msgs.PoseStamped(hdr, msgs.Pose(msgs.Point(*pose[:3]), msgs.Quaternion(*pose[3:]))).serialize()
+        assert got == pad4(ref)
+        assert cdr.decode(msgs.PoseStamped, got).pose.orientation.w == pose[6]
+    empty = fastpack.JointStatePacker(frame, [])
+    assert empty.pack(1.5, [], [], []) == pad4(msgs.JointState(msgs.Header(msgs.stamp(1.5), frame), [], [], [], []).serialize())
+
+
+def pad4(data: bytes) -> bytes:
+    """As cyclonedds pads a sample before writing it."""
+    return bytes(data).ljust((len(data) + 3) & ~3, b"\0")
+
+
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_tip_orientation_is_the_dh_product_rotation(side: str) -> None:
+    from footpad.model import kinematics
+    from footpad.model.spec import PlatformSpec
+    from footpad.net import fastpack
+    from footpad.net.convert import rotation_to_quaternion
+
+    spec = PlatformSpec.paper(side)  # type: ignore[arg-type]
+    orient = fastpack.TipOrientation(spec)
+    rng = np.random.default_rng(3)
+    for q in rng.uniform(-math.pi, math.pi, (300, 5)):
+        R_ref = kinematics.forward(q, spec)[:3, :3]
+        np.testing.assert_allclose(np.array(orient.matrix(q.tolist())), R_ref, atol=1e-12)
+        np.testing.assert_allclose(orient(q.tolist()), rotation_to_quaternion(R_ref), atol=1e-12)
+    for R in (np.eye(3), np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]), np.diag([-1.0, -1.0, 1.0])):
+        np.testing.assert_allclose(fastpack.quaternion(R.tolist()), rotation_to_quaternion(R), atol=1e-15)
+
+
+def test_template_decoder_gives_the_strict_decoders_result_and_refuses_what_it_refuses() -> None:
+    from footpad.net import fastpack
+
+    names = ["d1", "d2", "theta", "phi", "psi"]
+    rng = np.random.default_rng(11)
+    dec = fastpack.StateDecoder()
+    js_p, w_p = fastpack.JointStatePacker("footpad_left_base", names), fastpack.WrenchStampedPacker("footpad_left_base")
+    for i in range(30):
+        t = float(rng.uniform(0, 2e9))
+        vals = [rng.normal(size=5).tolist() for _ in range(3)]
+        if i % 7 == 3:
+            vals[1][2] = float("nan")  # any double goes through, as in the strict decoder
+        data = js_p.pack(t, *vals)
+        got, ref = dec.joint_state(data), cdr.decode(msgs.JointState, data)
+        assert got.header == ref.header and got.name == ref.name
+        np.testing.assert_array_equal(got.position + got.velocity + got.effort, ref.position + ref.velocity + ref.effort)
+        w = w_p.pack(t, rng.normal(size=6).tolist())
+        assert dec.wrench(w) == cdr.decode(msgs.WrenchStamped, w)
+    # another frame, other names, a different padding byte: decoded strictly, still right
+    other = fastpack.JointStatePacker("elsewhere", ["a", "b"]).pack(1.0, [1.0, 2.0], [3.0, 4.0], [5.0, 6.0])
+    assert dec.joint_state(other) == cdr.decode(msgs.JointState, other)
+    data = bytearray(js_p.pack(2.0, *vals))
+    data[-1] = 7  # trailing padding that is not zero: not the template; the strict decoder decides
+    assert dec.joint_state(bytes(data)).position == cdr.decode(msgs.JointState, bytes(data)).position
+    for bad in (bytes(data[:-8]), b"\x00\x00\x00\x00" + bytes(data[4:]), bytes(data) + b"\0" * 8):
+        with pytest.raises(cdr.MalformedSample):
+            cdr.decode(msgs.JointState, bad)
+        with pytest.raises(cdr.MalformedSample):
+            dec.joint_state(bad)
+
+
+@pytest.mark.parametrize("n", [0, 1, 6])
+def test_float64_array_packer_gives_the_idlstruct_and_rosbags_bytes(n: int) -> None:
+    from footpad.net import fastpack
+
+    vals = np.random.default_rng(n).normal(size=n).tolist()
+    got = fastpack.Float64ArrayPacker(n).pack(vals)
+    assert got == pad4(msgs.Float64MultiArray(msgs.MultiArrayLayout(), vals).serialize())
+    assert got == pad4(TS.serialize_cdr(R["std_msgs/msg/Float64MultiArray"](
+        layout=R["std_msgs/msg/MultiArrayLayout"](dim=[], data_offset=0), data=arr(vals)),
+        "std_msgs/msg/Float64MultiArray"))
+
+
+def test_pack_diagnostics_gives_the_idlstruct_and_rosbags_bytes() -> None:
+    from footpad.net import fastpack
+
+    statuses = [(2, "footpad/right", "faulted: watchdog: no command", "sim://right?homed=1",
+                 [("mode", "faulted"), ("faults", "1"), ("empty", ""), ("ünï", "cödé ✓")]),
+                (0, "footpad/left", "", "", []), (1, "x", "y", "zz", [("a", "bcd")])]
+    for t in (0.0, 1_766_000_000.5, 12.9999999999):
+        for sub in (statuses, statuses[:1], []):
+            st = msgs.stamp(t)
+            ours = msgs.DiagnosticArray(msgs.Header(st, ""), [
+                msgs.DiagnosticStatus(lv, n, m, h, [msgs.KeyValue(k, v) for k, v in kv]) for lv, n, m, h, kv in sub])
+            theirs = R["diagnostic_msgs/msg/DiagnosticArray"](header=r_header(st.sec, st.nanosec, ""), status=[
+                R["diagnostic_msgs/msg/DiagnosticStatus"](level=lv, name=n, message=m, hardware_id=h, values=[
+                    R["diagnostic_msgs/msg/KeyValue"](key=k, value=v) for k, v in kv]) for lv, n, m, h, kv in sub])
+            got = fastpack.pack_diagnostics(t, sub)
+            assert got == pad4(ours.serialize())
+            assert got == pad4(TS.serialize_cdr(theirs, "diagnostic_msgs/msg/DiagnosticArray"))

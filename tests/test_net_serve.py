@@ -389,6 +389,15 @@ class PlantRecorder:
 
         self.twin.apply_effort = apply
 
+    def in_force(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(t, effort)``: the effort the plant integrates from each simulated time ``t`` on
+        (the last one written at that time; a write superseded before a step never acts)."""
+        last: dict[float, np.ndarray] = {}
+        for t, e in zip(self.times, self.efforts):
+            last[t] = e
+        ts = np.array(sorted(last))
+        return ts, np.array([last[t] for t in ts])
+
 
 def test_peer_reads_the_twins_values(peer_script: Path) -> None:
     with served("sim://right?homed=1") as (p, server):
@@ -453,8 +462,10 @@ def test_remote_force_moves_the_twin_exactly_as_command_force(peer_script: Path)
         assert started, f"the peer's force never arrived: {server.stats()[0]}"
     assert len(traj_a) == 400
     np.testing.assert_array_equal(np.array(traj_a), np.array(traj_b))
-    n = len(rec_b.efforts)
-    np.testing.assert_array_equal(np.array(rec_a.efforts[-n:]), np.array(rec_b.efforts))
+    (ta, ea), (tb, eb) = rec_a.in_force(), rec_b.in_force()
+    n = 400  # the steps since the remote force arrived
+    np.testing.assert_array_equal(ta[-n:] - ta[-n], tb[-n:] - tb[-n])
+    np.testing.assert_array_equal(ea[-n:], eb[-n:])
     moved = np.array(traj_a[-1]) - np.array(traj_a[0])
     assert np.abs(moved).max() > 1e-5  # the force did move the twin
 
@@ -566,3 +577,41 @@ def test_stale_ramp_is_pure_and_reaches_zero() -> None:
     assert math.isclose(r.factor(10.075, 10.0), 0.5)
     assert r.factor(10.1 + 1e-9, 10.0) == 0.0 and r.factor(99.0, 10.0) == 0.0
     assert StaleRamp(0.05, 0.0).factor(10.06, 10.0) == 0.0
+
+
+def test_priority_option_sets_fifo_while_serving_and_restores_it() -> None:
+    """``ServeOptions(priority=N)``: the device loop's thread SCHED_FIFO N and every thread of the
+    network process N - 1 while serving, the caller's policy back after close; where the OS
+    refuses, a FootpadError that says what it needs (never a silent no-op)."""
+    import threading
+
+    from footpad.errors import FootpadError
+
+    before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+    result: dict[str, Any] = {}
+
+    def serve() -> None:  # in its own thread: the test runner's thread keeps its policy regardless
+        result["start"] = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+        try:
+            with served("sim://right?homed=1", priority=10) as (_p, server):
+                result["loop"] = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+                tids = os.listdir(f"/proc/{server.child_pid}/task")
+                result["net"] = {(os.sched_getscheduler(int(t)), os.sched_getparam(int(t)).sched_priority)
+                                 for t in tids}
+            result["after"] = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+        except FootpadError as exc:
+            result["refused"] = str(exc)
+
+    th = threading.Thread(target=serve)
+    th.start()
+    th.join(60)
+    assert not th.is_alive()
+    if "refused" in result:
+        assert "priority" in result["refused"] and "CAP_SYS_NICE" in result["refused"]
+    else:
+        assert result["loop"] == (os.SCHED_FIFO, 10)
+        assert result["net"] == {(os.SCHED_FIFO, 9)}
+        assert result["after"] == result["start"]
+    assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
+    with pytest.raises(FootpadError, match="priority"):
+        ServeOptions(priority=1)

@@ -1,27 +1,59 @@
-"""The paper's task split in two processes over DDS gives the in-process task's log."""
+"""The paper's task split in two processes over DDS: the in-process task's log, one timeline."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.timeout(120)
+pytestmark = pytest.mark.timeout(180)
+
+PHASES = ("a", "b")  # idle and fetch: 3 s of simulated time at --duration 0.5
 
 
-def test_split_task_matches_the_in_process_task() -> None:
+def _check_timeline(timeline: list[tuple[float, float, float]], lag: int, dt: float = 0.001,
+                    steps: int = 2) -> None:
+    """Cycle k used exactly the feet's state of period ``steps k - lag`` (never earlier than the
+    first), on both sides; after the last cycle the feet had run every period once."""
+    tl = np.array(timeline)
+    cycles, final = tl[:-1], tl[-1]
+    k = np.arange(len(cycles))
+    np.testing.assert_allclose(cycles[:, 0], steps * dt * k, atol=1e-9)  # the session's own clock
+    want = dt * np.maximum(0, steps * k - lag)
+    for col in (1, 2):  # left, right: each state stamp once per cycle, none skipped, none repeated
+        np.testing.assert_allclose(cycles[:, col], want, atol=1e-7)
+    np.testing.assert_allclose(final[1:], steps * dt * len(cycles), atol=1e-7)
+
+
+@pytest.mark.parametrize("pipeline", [True, False], ids=["pipelined", "strict-lockstep"])
+def test_split_task_matches_the_in_process_task(pipeline: bool) -> None:
     from footpad.net.split_task import run_split
     from footpad.teleop.task.config import TaskConfig
     from footpad.teleop.task.run import run_task
 
-    phases = ("a", "b")  # idle and fetch: 3 s of simulated time at --duration 0.5
-    local = run_task(TaskConfig(duration_scale=0.5), phases=phases)
-    split = run_split(TaskConfig(duration_scale=0.5), phases=phases)
+    local = run_task(TaskConfig(duration_scale=0.5), phases=PHASES)
+    timeline: list[tuple[float, float, float]] = []
+    split = run_split(TaskConfig(duration_scale=0.5), phases=PHASES, pipeline=pipeline, timeline=timeline)
     a, b = local.log, split.log
     assert a["t"].shape == b["t"].shape
+    _check_timeline(timeline, lag=2 if pipeline else 0)
     for key in ("right_foot", "left_foot", "right_arm", "left_arm", "box"):
-        # same timeline, same feet and arms (measured: 0.4 mm apart for 32 mm of foot and 87 mm of
-        # arm motion); the remote end's second supervisor ramps its
-        # effort in once more after enabling, the only difference
+        # same timeline, same feet and arms (measured: at most 0.43 mm apart for 32 mm of foot and
+        # 87 mm of arm motion, pipelined or not); the remote end's second supervisor ramps its
+        # effort in once more after enabling, and pipelined the arms see the feet 2 ms late
         np.testing.assert_allclose(a[key], b[key], atol=1e-3, err_msg=key)
     assert np.abs(b["right_foot"] - b["right_foot"][0]).max() > 0.01  # the feet moved (1 cm and more)
+    # the task's metrics stay those of the in-process run (free-motion tracking error per axis)
+    np.testing.assert_allclose(split.metrics.free_rmse, local.metrics.free_rmse, rtol=0.01)
     assert split.metrics.real_time_factor > 0
+
+
+def test_timeline_check_fails_on_a_skipped_or_repeated_period() -> None:
+    good = [(0.002 * k, 0.002 * max(0, k - 1), 0.002 * max(0, k - 1)) for k in range(10)] + [(0.02, 0.02, 0.02)]
+    _check_timeline(good, lag=2)
+    skipped = list(good)
+    skipped[5] = (skipped[5][0], skipped[6][1], skipped[5][2])  # left read one cycle ahead
+    repeated = list(good)
+    repeated[5] = (repeated[5][0], repeated[5][1], repeated[4][2])  # right read the same state twice
+    for bad in (skipped, repeated):
+        with pytest.raises(AssertionError):
+            _check_timeline(bad, lag=2)

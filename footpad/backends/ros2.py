@@ -20,6 +20,10 @@ parameter      default    meaning
 ``lockstep``   0          1: the server runs the twin in lockstep; ``step()``
                           asks for one period (``lockstep_cmd``), ``read()``
                           waits for it (the split demo)
+``lag``        0          lockstep only: ``read()`` returns the state of ``lag``
+                          periods before the last one asked for (a pipeline:
+                          the server steps those periods while this side
+                          computes; a transport delay of ``lag`` periods)
 =============  =========  ======================================================
 
 State comes from ``ns/joint_states``, ``ns/wrench`` and ``/diagnostics``
@@ -33,6 +37,11 @@ clears both ends.  ``home()``, ``center()``, ``enable()``, ``disable()``,
 
 The time base of ``state.t`` is ROS time (the server's wall clock, seconds
 since the epoch), or the twin's simulated time with ``lockstep=1``.
+
+Lockstep is deterministic: ``read()`` returns exactly the state stamped
+``t0 + (n - lag) * period`` after ``n`` periods were asked for (``t0`` the
+first state; never a newer or an older one, whatever the timing), so one
+simulated timeline runs on both ends with no period skipped or repeated.
 """
 
 from __future__ import annotations
@@ -58,11 +67,14 @@ class RemotePlatform(Platform):
     """A platform served by ``footpad serve`` (or any ROS 2 node with the same topics)."""
 
     def __init__(self, spec: PlatformSpec, url: str, client: Any, *, timeout: float = 10.0,
-                 lockstep: bool = False, safety: Any = None, period: float = 0.001) -> None:
+                 lockstep: bool = False, safety: Any = None, period: float = 0.001, lag: int = 0) -> None:
         super().__init__(spec, url, period=period, safety=safety)
         self.client = client
         self.timeout = float(timeout)
         self.lockstep = bool(lockstep)
+        if lag < 0 or (lag and not self.lockstep):
+            raise CommandError(f"{url}: lag={lag}: a lag of periods needs lockstep=1 (and lag >= 0)")
+        self.lag = int(lag)
         status = client.status
         self.capabilities = Capabilities(host_homing=False, wrench_sensor=bool(status and status.wrench_sensor),
                                          lockstep=self.lockstep)
@@ -76,6 +88,9 @@ class RemotePlatform(Platform):
             if not client.wait_joint_state(self.timeout):
                 raise StateError(f"{url}: no joint state from the lockstep server within {self.timeout:.0f} s")
             self._t0 = client.joint_arrays()[0]
+            client.js_queue.append((self._t0, client.joint_state))
+            if client.wrench is not None:
+                client.wrench_queue.append((_stamp(client.wrench), client.wrench))
 
     # ------------------------------------------------------------- device
 
@@ -90,22 +105,36 @@ class RemotePlatform(Platform):
             self.client.send_lockstep(self._unsent, self._tau)
             self._unsent = 0
 
-    def _await_lockstep(self) -> None:
+    def _await_lockstep(self, lag: int | None = None) -> None:
+        """Send what :meth:`step` asked for, then wait for the state ``lag`` periods before
+        the newest asked for (exactly that stamp) and make it the client's current sample."""
         self.flush()
-        target = self._expected_t() - 0.5 * self.period
+        assert self._t0 is not None
+        want = max(self._t0, self._expected_t() - (self.lag if lag is None else lag) * self.period)
+        tol = 0.5 * self.period
         deadline = time.monotonic() + self.timeout
         c = self.client
+        need_wrench = self.capabilities.wrench_sensor
         while True:
-            c.poll()
-            t = c.joint_arrays()[0]
-            wrench_ok = not self.capabilities.wrench_sensor or (
-                c.wrench is not None and c.wrench.header.stamp.sec + c.wrench.header.stamp.nanosec * 1e-9 >= target)
-            if t >= target and wrench_ok:
+            c.take_states()
+            js = _pick(c.js_queue, want, tol)
+            w = _pick(c.wrench_queue, want, tol) if need_wrench else None
+            if js is not None and (w is not None or not need_wrench):
+                c.joint_state = js
+                if w is not None:
+                    c.wrench = w
                 return
             if time.monotonic() > deadline:
-                raise StateError(f"{self.url}: lockstep state for t={target:.3f} s not received within "
+                raise StateError(f"{self.url}: lockstep state for t={want:.3f} s not received within "
                                  f"{self.timeout:.0f} s (server gone?)")
-            c.waitset.wait(int(2e6))
+            c.state_waitset.wait(int(50e6))  # wakes on the next joint state or wrench
+
+    def sync(self) -> None:
+        """Lockstep: send every period asked for and wait until the server has run them all
+        (the newest state, whatever ``lag`` is)."""
+        if self.lockstep:
+            with self._lock:
+                self._await_lockstep(lag=0)
 
     def _read_device(self) -> DeviceReading:
         c = self.client
@@ -136,8 +165,10 @@ class RemotePlatform(Platform):
             dq = np.zeros(N_JOINTS)
             effort = np.zeros(N_JOINTS)
             fresh = False
-        return DeviceReading(t=t if math.isfinite(t) else self.clock(), q=q, dq=np.nan_to_num(dq),
-                             wrench=wrench, effort=np.nan_to_num(effort), homed=homed, faults=faults,
+        if not (np.isfinite(dq).all() and np.isfinite(effort).all()):
+            dq, effort = np.nan_to_num(dq), np.nan_to_num(effort)
+        return DeviceReading(t=t if math.isfinite(t) else self.clock(), q=q, dq=dq,
+                             wrench=wrench, effort=effort, homed=homed, faults=faults,
                              limits_active=limits, device_state=f"remote {remote_mode}", fresh=fresh)
 
     def _write_effort(self, tau: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -251,6 +282,21 @@ class RemotePlatform(Platform):
         super().clear_faults()
 
 
+def _stamp(m: Any) -> float:
+    """Header stamp of ``m`` [s]."""
+    return float(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)
+
+
+def _pick(queue: Any, want: float, tol: float) -> Any:
+    """The message stamped ``want`` (within ``tol``) from a stamp-ordered ``queue`` of
+    ``(stamp, message)``; older entries are dropped, the one found stays (a lag may read it twice)."""
+    while queue and queue[0][0] < want - tol:
+        queue.popleft()
+    if queue and queue[0][0] <= want + tol:
+        return queue[0][1]
+    return None
+
+
 def _network(parsed: ParsedURL, options: dict[str, Any]) -> Any:
     from footpad.net.dds import NetworkConfig, NetworkError
 
@@ -284,6 +330,7 @@ def open_ros2(parsed: ParsedURL, *, spec: PlatformSpec | None = None, safety: An
     side = parsed.take("side", None, choices=("left", "right"))
     timeout = parsed.take_float("timeout", 10.0, minimum=0.1)
     lockstep = parsed.take_bool("lockstep", False)
+    lag = parsed.take_int("lag", 0, minimum=0)
     network = _network(parsed, dict(options))
     parsed.finish()
     client = PlatformClient(ns, network, reliable_state=lockstep)
@@ -299,7 +346,7 @@ def open_ros2(parsed: ParsedURL, *, spec: PlatformSpec | None = None, safety: An
             raise URLError(f"{parsed.raw}: the spec given is for the {spec.side} platform, the server's is {side}")
         period = status.period if status is not None and math.isfinite(status.period) else 0.001
         return RemotePlatform(spec or PlatformSpec.paper(side), parsed.raw, client, timeout=timeout,  # type: ignore[arg-type]
-                              lockstep=lockstep, safety=safety, period=period)
+                              lockstep=lockstep, safety=safety, period=period, lag=lag)
     except BaseException:
         client.close()
         raise

@@ -41,6 +41,9 @@ def serve(
                                                                    "default 127.0.0.1)."),
     duration: Optional[float] = typer.Option(None, "--duration", min=0.0, help="Stop after this many seconds."),
     lockstep: bool = typer.Option(False, "--lockstep", help="Twins advance only on lockstep_cmd (split demo)."),
+    priority: Optional[int] = typer.Option(None, "--priority", min=2, max=99,
+                                           help="Opt-in: SCHED_FIFO priority for the device loop (the network "
+                                                "process one less); needs root or CAP_SYS_NICE."),
     setup_file: Optional[Path] = config_option(_CONFIG_EFFECT),
     foxglove: bool = typer.Option(False, "--foxglove", help="Also serve a Foxglove live view of the served "
                                                             "platforms (WebSocket; docs/foxglove.md)."),
@@ -82,7 +85,7 @@ def serve(
             namespace = namespace.format(side=plats[0].spec.side)
         with contextlib.ExitStack() as views, \
                 Server(plats if len(plats) > 1 else plats[0], namespace,
-                       options=ServeOptions(rate=rate, lockstep=lockstep), network=config) as server:
+                       options=ServeOptions(rate=rate, lockstep=lockstep, priority=priority), network=config) as server:
             if foxglove:
                 from footpad.tools.live_view import LiveView
 

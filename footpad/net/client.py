@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import random
 import time
+from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,9 +21,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from footpad.model.spec import JOINT_NAMES
-from footpad.net import cdr, msgs
+from footpad.net import cdr, fastpack, msgs
 from footpad.net.dds import LOOPBACK, NetworkConfig, NetworkError, Node, check_namespace, ros_name, service_topics
 from footpad.net.dds import topic_name, wait_matched
+
+
+_JOINTS = list(JOINT_NAMES)
 
 
 @dataclass
@@ -84,20 +88,36 @@ class PlatformClient:
         mask = SampleState.NotRead | ViewState.Any | InstanceState.Any
         self._js_cond = ReadCondition(self.js.reader, mask)
         self.waitset.attach(self._js_cond)
+        #: wakes on a joint state *or* a wrench (lockstep waits for both of one stamp; the wrench may
+        #: come after the joint state was taken)
+        self.state_waitset = WaitSet(self.node.participant)
+        self.state_waitset.attach(ReadCondition(self.js.reader, mask))
+        self.state_waitset.attach(ReadCondition(self.wrench_r.reader, mask))
         self.status: RemoteStatus | None = None
         self.joint_state: msgs.JointState | None = None
         self.wrench: msgs.WrenchStamped | None = None
         self.malformed = 0
         self.last_error = ""
         self._status_name = ns.lstrip("/")
+        self._status_key = self._status_name.encode()
+        self._fast = fastpack.StateDecoder()  # the strict decoder's result, read by template when it can
+        self._lockstep_pack = fastpack.Float64ArrayPacker(6)
+        from cyclonedds._clayer import ddspy_write
+
+        self._ddspy_write = ddspy_write
+        #: lockstep: every joint state / wrench received and not yet passed, ``(stamp [s], message)``
+        self.js_queue: deque[tuple[float, msgs.JointState]] = deque()
+        self.wrench_queue: deque[tuple[float, msgs.WrenchStamped]] = deque()
 
     # --------------------------------------------------------------- state
 
     def _newest(self, reader: Any, cls: type) -> Any:
         samples = reader.take(256)
+        dec = self._fast.joint_state if cls is msgs.JointState else (
+            self._fast.wrench if cls is msgs.WrenchStamped else lambda d: cdr.decode(cls, d))
         for data, _info in reversed(samples):
             try:
-                return cdr.decode(cls, data)
+                return dec(data)
             except cdr.MalformedSample as exc:
                 self.malformed += 1
                 self.last_error = str(exc)
@@ -114,10 +134,29 @@ class PlatformClient:
         self.poll_status()
         return js is not None
 
+    def take_states(self) -> None:
+        """Lockstep: decode every joint state and wrench that arrived into :attr:`js_queue` /
+        :attr:`wrench_queue` (arrival order = stamp order on one RELIABLE writer), and the status."""
+        pairs: tuple[tuple[Any, Any, Any], ...] = ((self.js, self._fast.joint_state, self.js_queue),
+                                                   (self.wrench_r, self._fast.wrench, self.wrench_queue))
+        for reader, dec, queue in pairs:
+            for data, _info in reader.take(256):
+                try:
+                    m = dec(data)
+                except cdr.MalformedSample as exc:
+                    self.malformed += 1
+                    self.last_error = str(exc)
+                    continue
+                queue.append((msgs.seconds(m.header.stamp), m))
+        self.poll_status()
+
     def poll_status(self) -> bool:
         """Take new ``/diagnostics`` samples; True when this platform's status changed."""
-        changed = False
-        for data, _info in self.diag.take(64):
+        # only the newest sample that names this platform matters (a status replaces the one before;
+        # the server's faults latch, so a later status repeats them): decode that one alone
+        for data, _info in reversed(self.diag.take(64)):
+            if self._status_key not in data:
+                continue  # another server's, or another platform's alone
             try:
                 arr = cdr.decode(msgs.DiagnosticArray, data)
             except cdr.MalformedSample as exc:
@@ -127,8 +166,8 @@ class PlatformClient:
             for st in arr.status:
                 if st.name == self._status_name:
                     self.status = parse_status(st)
-                    changed = True
-        return changed
+                    return True
+        return False
 
     def wait_joint_state(self, timeout: float) -> bool:
         """Block up to ``timeout`` [s] until a joint state arrives (then :meth:`poll`); True if one came."""
@@ -173,8 +212,10 @@ class PlatformClient:
 
     def send_lockstep(self, steps: int, tau: ArrayLike) -> None:
         """Publish a ``lockstep_cmd``: apply ``tau``, then advance ``steps`` periods."""
-        self.lockstep_w.write(msgs.Float64MultiArray(msgs.MultiArrayLayout(),
-                                                     [float(steps), *np.asarray(tau, float).tolist()]))
+        vals = [float(steps), *np.asarray(tau, float).reshape(5).tolist()]
+        ret = self._ddspy_write(self.lockstep_w._ref, self._lockstep_pack.pack(vals))  # = write(Float64MultiArray)
+        if ret < 0:
+            raise NetworkError(f"{self.namespace}/lockstep_cmd: DDS write failed ({ret})")
 
     def call(self, service: str, timeout: float = 10.0) -> tuple[bool, str]:
         """Call the Trigger service ``ns/<service>``; ``(success, message)``.
@@ -215,6 +256,9 @@ class PlatformClient:
             return float("nan"), nan, nan.copy(), nan.copy()
 
         names = list(js.name)
+        if names == _JOINTS and len(js.position) == len(js.velocity) == len(js.effort) == 5:  # footpad serve's order
+            return (msgs.seconds(js.header.stamp), np.array(js.position, dtype=float),
+                    np.array(js.velocity, dtype=float), np.array(js.effort, dtype=float))
         order = [names.index(n) if n in names else -1 for n in JOINT_NAMES] if names else list(range(5))
 
         def five(v: list[float]) -> NDArray[np.float64]:

@@ -33,9 +33,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from footpad.model.spec import JOINT_NAMES, PlatformSpec
-from footpad.net import commands, msgs
-from footpad.net.convert import rotation_to_quaternion
-from footpad.net.dds import NetworkConfig, Node, ros_name, service_topics, topic_name
+from footpad.net import commands, fastpack, msgs
+from footpad.net.dds import NetworkConfig, NetworkError, Node, ros_name, service_topics, topic_name
 from footpad.net.shm import EFFORT, ESTOP, FORCE, LOCKSTEP, Channel
 
 SERVICES = ("home", "center", "enable", "disable", "estop", "clear_faults")
@@ -53,6 +52,7 @@ class PortSpec:
     spec: PlatformSpec
     wrench: bool
     lockstep: bool = False
+    trace: bool = False  #: keep per-sample hop times (benchmarks: :meth:`Port.trace_summary`)
 
     @property
     def frame(self) -> str:
@@ -67,14 +67,14 @@ class Port:
                  send_lock: threading.Lock) -> None:
         from cyclonedds.core import Listener
 
-        from footpad.model import kinematics
+        from cyclonedds._clayer import ddspy_write
 
         self.index = index
         self.ps = ps
         self.ch = channel
         self.control = control
         self.send_lock = send_lock
-        self.kin = kinematics
+        self._ddspy_write = ddspy_write
         self.stats = commands.InboxStats()
         self.stats_lock = threading.Lock()
         ns = ps.namespace
@@ -82,7 +82,13 @@ class Port:
         self.pose_w = node.writer(topic_name(ros_name(ns, "tip_pose")), msgs.PoseStamped)
         self.wrench_w = node.writer(topic_name(ros_name(ns, "wrench")), msgs.WrenchStamped) if ps.wrench else None
         self.result_w = node.writer(topic_name(ros_name(ns, "command_result")), msgs.String)
+        self.js_pack = fastpack.JointStatePacker(ps.frame, _NAMES)
+        self.wrench_pack = fastpack.WrenchStampedPacker(ps.frame)
+        self.pose_pack = fastpack.PoseStampedPacker(ps.frame)
+        self.orientation = fastpack.TipOrientation(ps.spec)
         self._next = 0  # state ring read index
+        self._trace: list[tuple[float, float, float, float]] = []  # (stamp, taken, js written, all written) [s]
+        self._t_js = 0.0
         self.published = 0
         self.status_version = -1
         self.status: dict[str, Any] | None = None
@@ -120,6 +126,7 @@ class Port:
         raw = self._raw.get(id(reader))
         if raw is None:  # pragma: no cover
             return
+        bad = False
         for data, _info in raw.take(256):
             with self.stats_lock:
                 st = self.stats.topic(name)
@@ -127,6 +134,7 @@ class Port:
                 try:
                     handler(data)
                     st.accepted += 1
+                    continue
                 except commands.cdr.MalformedSample as exc:
                     st.malformed += 1
                     st.last_error = f"malformed: {exc}"
@@ -136,7 +144,9 @@ class Port:
                 except Exception as exc:  # never let a sample kill the network process
                     st.malformed += 1
                     st.last_error = f"error: {type(exc).__name__}: {exc}"
-        self.post_stats()
+                bad = True
+        if bad:  # a refusal is posted at once; plain counts go out with the periodic post (run())
+            self.post_stats()
 
     def _on_lost(self, name: str, status: Any) -> None:
         with self.stats_lock:
@@ -203,25 +213,55 @@ class Port:
     def publish_states(self) -> int:
         """Publish every new state record; returns how many."""
         recs, self._next = self.ch.state.read_from(self._next)
-        for r in recs:
-            self._publish(r)
+        if self.ps.trace and recs:
+            wall = time.time
+            picked = wall()
+            for r in recs:
+                self._publish(r)
+                self._trace.append((r[0], picked, self._t_js, wall()))
+        else:
+            for r in recs:
+                self._publish(r)
         self.published += len(recs)
         return len(recs)
 
+    def trace_summary(self) -> dict[str, Any]:
+        """Hop times of the published states (``PortSpec.trace``), from the device-loop stamp:
+        ``picked`` (taken from the ring), ``written`` (joint_states written), ``all_written``
+        (wrench and tip_pose too) [s]; median, p99, max each, and the count."""
+        import numpy as np
+
+        if not self._trace:
+            return {"n": 0}
+        a = np.array(self._trace)
+        out: dict[str, Any] = {"n": len(a)}
+        for key, d in (("picked", a[:, 1] - a[:, 0]), ("written", a[:, 2] - a[:, 0]),
+                       ("all_written", a[:, 3] - a[:, 0])):
+            out[key] = [float(np.median(d)), float(np.percentile(d, 99)), float(d.max())]
+        worst = np.argsort(a[:, 1] - a[:, 0])[-50:]
+        out["worst_picked"] = [[float(a[i, 0]), float(a[i, 1] - a[i, 0])] for i in sorted(worst)]  # (stamp, delay)
+        return out
+
     def _publish(self, r: tuple[Any, ...]) -> None:
-        stamp = msgs.stamp(r[0])
-        q = list(r[3:8])
-        hdr = msgs.Header(stamp, self.ps.frame)
-        self.js_w.write(msgs.JointState(hdr, _NAMES, q, list(r[8:13]), list(r[22:27])))
+        # precompiled packers (footpad.net.fastpack): the bytes IdlStruct.serialize gives, in a
+        # few microseconds, so the listener that hands force_cmd to the device loop waits less
+        t = r[0]
+        q = r[3:8]
+        self._write(self.js_w, self.js_pack.pack(t, q, r[8:13], r[22:27]))
+        if self.ps.trace:
+            self._t_js = time.time()
         if self.wrench_w is not None and r[-1]:
-            wr = msgs.Wrench(msgs.Vector3(r[16], r[17], r[18]), msgs.Vector3(r[19], r[20], r[21]))
-            self.wrench_w.write(msgs.WrenchStamped(hdr, wr))
+            self._write(self.wrench_w, self.wrench_pack.pack(t, r[16:22]))
         if self.ps.lockstep:
             return  # lockstep (the split demo): the client computes the tip from q itself; no tip_pose
-        T = self.kin.forward(q, self.ps.spec)
-        x, y, z, w = rotation_to_quaternion(T[:3, :3])
-        pose = msgs.Pose(msgs.Point(r[13], r[14], r[15]), msgs.Quaternion(x, y, z, w))
-        self.pose_w.write(msgs.PoseStamped(hdr, pose))
+        x, y, z, w = self.orientation(q)
+        self._write(self.pose_w, self.pose_pack.pack(t, (r[13], r[14], r[15], x, y, z, w)))
+
+    def _write(self, writer: Any, data: bytes) -> None:
+        """Publish ready XCDR1 bytes (padded to 4) as ``DataWriter.write`` does after serializing."""
+        ret = self._ddspy_write(writer._ref, data)
+        if ret < 0:
+            raise NetworkError(f"DDS write failed ({ret}) on {writer.topic.get_name()}")
 
     def refresh_status(self) -> bool:
         """Take the device loop's newest status; True when it changed."""
@@ -233,6 +273,13 @@ class Port:
 
     def diagnostic(self) -> msgs.DiagnosticStatus:
         """This platform's DiagnosticStatus: mode, faults with code and cause, limits, counters."""
+        level, name, text, hw, kv = self.diagnostic_fields()
+        return msgs.DiagnosticStatus(level=level, name=name, message=text, hardware_id=hw,
+                                     values=[msgs.KeyValue(k, v) for k, v in kv])
+
+    def diagnostic_fields(self) -> tuple[int, str, str, str, list[tuple[str, str]]]:
+        """:meth:`diagnostic` as plain values ``(level, name, message, hardware_id, [(key, value)])``
+        (for :func:`footpad.net.fastpack.pack_diagnostics`)."""
         s = self.status or {"mode": "unknown"}
         faults = s.get("faults", [])
         mode = s.get("mode", "unknown")
@@ -256,8 +303,7 @@ class Port:
                 kv.append((f"{name}.refused", str(st.refused)))
                 if st.last_error:
                     kv.append((f"{name}.last_error", st.last_error[:200]))
-        return msgs.DiagnosticStatus(level=level, name=self.ps.namespace.lstrip("/"), message=text[:500],
-                                     hardware_id=self.ps.url, values=[msgs.KeyValue(k, v) for k, v in kv])
+        return level, self.ps.namespace.lstrip("/"), text[:500], self.ps.url, kv
 
 
 def run(ports: list[PortSpec], handles: list[tuple[Any, ...]], control: Any, network: NetworkConfig,
@@ -276,6 +322,10 @@ def run(ports: list[PortSpec], handles: list[tuple[Any, ...]], control: Any, net
         control.send(("ready", os.getpid()))
     bells = {p.ch.state_bell.r: p for p in active}
     ctl = control.fileno()
+
+    def write_diag() -> None:  # precompiled-style packing: IdlStruct would hold the GIL ~1 ms per array
+        active[0]._write(diag_w, fastpack.pack_diagnostics(time.time(), [q.diagnostic_fields() for q in active]))
+
     next_diag = 0.0
     last_diag = 0.0
     while True:
@@ -301,11 +351,14 @@ def run(ports: list[PortSpec], handles: list[tuple[Any, ...]], control: Any, net
                         if p.refresh_status():
                             changed = True
                         if changed:
-                            diag_w.write(msgs.DiagnosticArray(msgs.Header(msgs.stamp(time.time()), ""),
-                                                              [q.diagnostic() for q in active]))
+                            write_diag()
                             changed = False
                             last_diag = time.monotonic()
                         p.reply(svc, guid, seq, topic, ok, text)
+                    elif msg[0] == "trace":
+                        summaries = [q.trace_summary() for q in active]
+                        with send_lock:
+                            control.send(("traced", summaries))
                     elif msg[0] == "stop":
                         node.close()
                         return
@@ -313,8 +366,7 @@ def run(ports: list[PortSpec], handles: list[tuple[Any, ...]], control: Any, net
                 break  # the device loop is gone
         now = time.monotonic()
         if now >= next_diag or (changed and now - last_diag > 0.005):
-            diag_w.write(msgs.DiagnosticArray(msgs.Header(msgs.stamp(time.time()), ""),
-                                              [p.diagnostic() for p in active]))
+            write_diag()
             for p in active:
                 p.post_stats()
             last_diag = now

@@ -29,6 +29,7 @@ Example::
 from __future__ import annotations
 
 import os
+import select
 import signal
 import socket
 import subprocess
@@ -65,7 +66,10 @@ class ServeOptions:
     (the split demo); otherwise a lockstep twin is paced to the wall clock;
     ``diag_period`` [s]: ``/diagnostics`` period (also sent on every
     change); ``start_timeout`` [s]: how long the network process may take
-    to come up."""
+    to come up.  ``priority`` (opt-in, Linux, root or CAP_SYS_NICE): run the
+    device loop's thread under ``SCHED_FIFO`` at this priority (2..99) and
+    every thread of the network process one below, while serving (restored
+    on :meth:`Server.close`); None (default): the ordinary scheduler."""
 
     rate: float | None = None
     command_timeout: float = 0.05
@@ -73,13 +77,17 @@ class ServeOptions:
     lockstep: bool = False
     diag_period: float = 0.1
     start_timeout: float = 30.0
-    record_stamps: bool = False  #: keep every published state's stamp (benchmarks: loss by stamp)
+    record_stamps: bool = False  #: keep published stamps and hop times (benchmarks: loss, per-hop latency)
+    priority: int | None = None
 
     def __post_init__(self) -> None:
         if self.rate is not None and not self.rate > 0:
             raise FootpadError(f"rate must be positive, got {self.rate!r} Hz")
         if not (self.command_timeout > 0 and self.ramp_down >= 0):
             raise FootpadError("command_timeout must be > 0 s and ramp_down >= 0 s")
+        if self.priority is not None and not 2 <= self.priority <= 99:
+            raise FootpadError(f"priority must be 2..99 (SCHED_FIFO; the network process gets one less), "
+                               f"got {self.priority!r}")
 
 
 @dataclass(frozen=True)
@@ -112,6 +120,7 @@ class _Held:
     values: list[float]
     received: float  #: CLOCK_MONOTONIC [s] when the network process took it
     stamp: float  #: sender's header stamp [s, ROS time] (force_cmd), 0 otherwise
+    picked: float = 0.0  #: CLOCK_MONOTONIC [s] when the device loop took it from the ring
 
 
 @dataclass
@@ -129,6 +138,8 @@ class _Served:
     taken: _Held | None = None  #: the newest command poll() has seen
     active: _Held | None = None  #: the command being applied (None: none, or stale and ramped out)
     holding_zero: bool = False
+    applied_on: PlatformState | None = None  #: the sample the active command was last written on
+    applied_f: float = -1.0  #: and the stale-ramp factor it was written with
     lockstep_queue: deque = field(default_factory=deque)
     refused: int = 0
     last_refusal: str = ""
@@ -139,8 +150,11 @@ class _Served:
     last_state: PlatformState | None = None
     latency_force: list[float] = field(default_factory=list)  #: stamp -> applied [s]
     latency_received: list[float] = field(default_factory=list)  #: network process took it -> applied [s]
+    latency_picked: list[float] = field(default_factory=list)  #: network process took it -> device loop took it [s]
     applied_commands: int = 0
     stamps: list[float] = field(default_factory=list)  #: published stamps (ServeOptions.record_stamps)
+    applied_at: list[float] = field(default_factory=list)  #: CLOCK_MONOTONIC [s] of each new command's write
+    step_starts: list[float] = field(default_factory=list)  #: CLOCK_MONOTONIC [s] of each paced step (record_stamps)
 
 
 class Server:
@@ -167,7 +181,8 @@ class Server:
                 raise FootpadError(f"{p.url}: lockstep serving needs a lockstep backend (the twin)")
             every = 1 if opts.rate is None else max(1, round(1.0 / (opts.rate * p.period)))
             port = PortSpec(namespace=ns, side=p.spec.side, url=p.url, spec=p.spec,
-                            wrench=bool(p.capabilities.wrench_sensor), lockstep=opts.lockstep)
+                            wrench=bool(p.capabilities.wrench_sensor), lockstep=opts.lockstep,
+                            trace=opts.record_stamps)
             s = _Served(platform=p, port=port, channel=Channel.create(), every=every,
                         pre_step=(pre_step or {}).get(ns))
             self._served.append(s)
@@ -182,6 +197,7 @@ class Server:
         self._last_busy = time.monotonic()
         self._last_publish = 0.0
         self.child_pid: int | None = None
+        self._saved_sched: tuple[int, Any] | None = None  # the device loop thread's policy before priority
 
     # ------------------------------------------------------------ lifecycle
 
@@ -215,6 +231,8 @@ class Server:
             self.close()
             raise NetworkError(f"the network process failed: {value}")
         self.child_pid = int(value)
+        if self.options.priority is not None:
+            self._set_priority(self.options.priority)
         for s in self._served:
             hook = self._make_hook(s)
             s.platform.add_cycle_hook(hook)
@@ -222,8 +240,27 @@ class Server:
             self._post_status(s, s.platform.read(), force=True)
         return self
 
+    def _set_priority(self, prio: int) -> None:
+        """SCHED_FIFO ``prio`` for this (the device loop's) thread, ``prio - 1`` for every thread of
+        the network process (``ServeOptions.priority``)."""
+        try:
+            self._saved_sched = (os.sched_getscheduler(0), os.sched_getparam(0))
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
+            for tid in os.listdir(f"/proc/{self.child_pid}/task"):
+                os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(prio - 1))
+        except (AttributeError, OSError) as exc:
+            self.close()
+            raise FootpadError(f"real-time priority {prio} refused ({exc}): it needs Linux and root, "
+                               "CAP_SYS_NICE or an rtprio limit (ulimit -r); serve without it") from None
+
     def close(self) -> None:
         """Stop the network process and unhook (the platforms stay open; close them yourself)."""
+        saved, self._saved_sched = self._saved_sched, None
+        if saved is not None:
+            try:
+                os.sched_setscheduler(0, saved[0], saved[1])
+            except OSError:  # pragma: no cover
+                pass
         for p, hook in self._hooks:
             p.remove_cycle_hook(hook)
         self._hooks.clear()
@@ -269,20 +306,11 @@ class Server:
         wall = time.time
 
         def hook(p: Platform, st: PlatformState) -> None:
-            if cmds.count() != s.cmd_next:
-                recs, s.cmd_next = cmds.read_from(s.cmd_next)
-                for r in recs:
-                    kind = r[0]
-                    if kind == ESTOP:
-                        s.estops += 1
-                        if not any(f.code is FaultCode.ESTOP for f in p.faults):
-                            p.estop(f"remote e-stop ({s.port.namespace}/estop)")
-                    elif kind == LOCKSTEP:
-                        s.lockstep_queue.append(r)
-                    else:
-                        vals = list(r[5:8]) if kind == FORCE else list(r[5:10])
-                        s.latest = _Held(kind, vals, r[2], r[3])
             s.last_state = st
+            if cmds.count() != s.cmd_next:  # also while a procedure blocks the loop (estop acts every cycle)
+                self._drain_commands(s)
+                if s.latest is not s.taken and p.mode is Mode.ENABLED:
+                    self._apply_new(s)  # at once, on the sample just decided on: no wait for the next cycle
             if not lockstep:
                 s.k += 1
                 if s.k >= s.every:
@@ -318,12 +346,13 @@ class Server:
         """Apply the newest remote commands (with the stale ramp) and run
         requested services.  :meth:`step` calls it; call it yourself once
         per cycle if you run your own loop."""
+        for s in self._served:  # what arrived since the last cycle (e.g. during the pacing sleep): applied now
+            if s.channel.commands.count() != s.cmd_next:
+                self._drain_commands(s)
         now = time.monotonic()
         for s in self._served:
             if s.latest is not s.taken:
-                s.taken = s.active = s.latest
-                s.holding_zero = False
-                self._apply(s, now, new=True)
+                self._apply_new(s, now)
             elif s.active is not None:
                 self._apply(s, now, new=False)
             elif s.holding_zero and s.platform.mode is Mode.ENABLED:
@@ -335,11 +364,19 @@ class Server:
             raise NetworkError("the network process died; effort was ramped to zero "
                                "(restart footpad serve)")
 
+    def _apply_new(self, s: _Served, now: float | None = None) -> None:
+        """Apply ``s.latest`` (a command not applied yet) through the supervised write path."""
+        s.taken = s.active = s.latest
+        s.holding_zero = False
+        self._apply(s, time.monotonic() if now is None else now, new=True)
+
     def _apply(self, s: _Served, now: float, new: bool) -> None:
         held = s.active
         assert held is not None
         p = s.platform
         f = self._ramp.factor(now, held.received)
+        if not new and s.applied_on is s.last_state is not None and f == s.applied_f and p.mode is Mode.ENABLED:
+            return  # written on this very sample already (on arrival): the same q, the same effort
         try:
             if f <= 0.0:
                 s.active = None
@@ -351,11 +388,15 @@ class Server:
             else:
                 tau = np.asarray(held.values, dtype=float)
             p.command_effort(tau if f == 1.0 else f * tau)
+            s.applied_on, s.applied_f = s.last_state, f
             if new:
                 s.applied_commands += 1
                 if held.stamp > 0 and len(s.latency_force) < 1_000_000:
                     s.latency_force.append(time.time() - held.stamp)
-                    s.latency_received.append(time.monotonic() - held.received)
+                    now_m = time.monotonic()
+                    s.applied_at.append(now_m)
+                    s.latency_received.append(now_m - held.received)
+                    s.latency_picked.append(held.picked - held.received)
         except FootpadError as exc:
             s.refused += 1
             s.last_refusal = f"{'force_cmd' if held.kind == FORCE else 'effort_cmd'}: {type(exc).__name__}: {exc}"
@@ -369,17 +410,42 @@ class Server:
                 msg = self._control.recv()
             except (EOFError, OSError):
                 return
-            if msg[0] != "request":
-                continue
-            _, idx, svc, guid, seq, topic = msg
-            s = self._served[idx]
-            ok, text = self._execute(s, svc)
-            st = s.platform.read()
-            self._post_status(s, st, force=True)
-            try:
-                self._control.send(("reply", idx, svc, guid, seq, topic, ok, text))
-            except (OSError, BrokenPipeError):
+            if not self._handle(msg):
                 return
+
+    def _handle(self, msg: tuple[Any, ...]) -> bool:
+        """Run one control message of the network process; False when the pipe is gone."""
+        if msg[0] != "request":
+            return True
+        _, idx, svc, guid, seq, topic = msg
+        s = self._served[idx]
+        self._last_busy = time.monotonic()  # a client is there (idle_for): it may still be starting up
+        ok, text = self._execute(s, svc)
+        st = s.platform.read()
+        self._post_status(s, st, force=True)
+        try:
+            self._control.send(("reply", idx, svc, guid, seq, topic, ok, text))
+        except (OSError, BrokenPipeError):
+            return False
+        return True
+
+    def trace(self, timeout: float = 5.0) -> list[dict[str, Any]]:
+        """The network process's hop times of the published states, per platform
+        (``ServeOptions(record_stamps=True)``): ``picked`` (device-loop stamp -> taken from the
+        ring), ``written`` (-> joint_states written), ``all_written`` (-> wrench, tip_pose too),
+        each ``[median, p99, max]`` [s]."""
+        if self._control is None:
+            return []
+        self._control.send(("trace",))
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if not self._control.poll(0.05):
+                continue
+            msg = self._control.recv()
+            if msg[0] == "traced":
+                return list(msg[1])
+            self._handle(msg)
+        raise NetworkError(f"the network process sent no trace within {timeout:.0f} s")
 
     def _execute(self, s: _Served, svc: str) -> tuple[bool, str]:
         p = s.platform
@@ -420,9 +486,12 @@ class Server:
             self._lockstep()
             return
         paced = False
+        record = self.options.record_stamps
         for s in self._served:
             if s.pre_step is not None:
                 s.pre_step(s.platform)
+            if record and len(s.step_starts) < 1_000_000:
+                s.step_starts.append(time.monotonic())
             s.platform.step()
             paced = paced or bool(s.platform.capabilities.lockstep)
         n = self._cycles
@@ -433,9 +502,29 @@ class Server:
             if self._next_tick is None or now - self._next_tick > 10 * period:
                 self._next_tick = now
             self._next_tick += period
-            delay = self._next_tick - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
+            self._wait_until(self._next_tick)
+
+    def _wait_until(self, deadline: float) -> None:
+        """The pacing wait of a twin: block on the command doorbells until ``deadline``
+        [s, monotonic]; a command that arrives meanwhile is applied at once (supervised)."""
+        bells = [s.channel.command_bell.r for s in self._served]
+        while True:
+            delay = deadline - time.monotonic()
+            if delay <= 0:
+                return
+            try:
+                ready, _, _ = select.select(bells, [], [], delay)
+            except (OSError, ValueError):
+                time.sleep(max(0.0, deadline - time.monotonic()))
+                return
+            if not ready:
+                return
+            for s in self._served:
+                if s.channel.command_bell.r in ready:
+                    s.channel.command_bell.drain()
+                    self._drain_commands(s)
+                    if s.latest is not s.taken and s.platform.mode is Mode.ENABLED:
+                        self._apply_new(s)
 
     def _lockstep(self) -> None:
         """Lockstep serving: run the queued ``lockstep_cmd`` s (effort, then
@@ -469,21 +558,25 @@ class Server:
                 self.publish_now()  # idle: repeat the state, so a client that joins late gets a first sample
 
     def _drain_commands(self, s: _Served) -> None:
+        """Take every new record of the command ring: e-stops act at once, lockstep commands
+        queue, the newest force/effort command becomes ``s.latest`` (applied by :meth:`poll`)."""
         if s.channel.commands.count() == s.cmd_next:
             return
         recs, s.cmd_next = s.channel.commands.read_from(s.cmd_next)
+        picked = time.monotonic()
         for r in recs:
-            if r[0] == LOCKSTEP:
+            kind = r[0]
+            if kind == LOCKSTEP:
                 s.lockstep_queue.append(r)
-            elif r[0] == ESTOP:
+            elif kind == ESTOP:
                 s.estops += 1
                 if not any(f.code is FaultCode.ESTOP for f in s.platform.faults):
                     s.platform.estop(f"remote e-stop ({s.port.namespace}/estop)")
             else:
-                s.latest = _Held(r[0], list(r[5:8]) if r[0] == FORCE else list(r[5:10]), r[2], r[3])
+                s.latest = _Held(kind, list(r[5:8]) if kind == FORCE else list(r[5:10]), r[2], r[3], picked)
 
     def idle_for(self) -> float:
-        """Seconds since the last lockstep command was run (since start when none was)."""
+        """Seconds since the last lockstep command or service request was run (since start when none was)."""
         return time.monotonic() - self._last_busy
 
     def publish_now(self) -> None:
@@ -532,6 +625,8 @@ class Server:
             out.append({"namespace": s.port.namespace, "applied": s.applied_commands, "refused": s.refused,
                         "last_refusal": s.last_refusal, "estops": s.estops,
                         "latency_force": list(s.latency_force), "latency_received": list(s.latency_received),
+                        "latency_picked": list(s.latency_picked), "applied_at": list(s.applied_at),
+                        "step_starts": list(s.step_starts),
                         "network": net or {}})
         return out
 
@@ -548,8 +643,6 @@ def _record(st: PlatformState, stamp: float) -> tuple[Any, ...]:
 
 
 def _readable(conn: Connection) -> bool:
-    import select
-
     try:
         return bool(select.select([conn.fileno()], [], [], 0)[0])
     except (OSError, ValueError):
@@ -557,8 +650,6 @@ def _readable(conn: Connection) -> bool:
 
 
 def _wait_any(bells: list[Any], control: Any, timeout: float) -> None:
-    import select
-
     fds = [b.r for b in bells]
     if control is not None:
         fds.append(control.fileno())

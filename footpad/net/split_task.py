@@ -10,10 +10,21 @@
   ``ros2:/footpad/<side>?lockstep=1`` remote platforms; it logs and scores
   exactly like the in-process task.
 
-Lockstep keeps the two timelines one: every ``platform.step()`` of the
-session becomes a ``lockstep_cmd`` (the effort, one period) and the next
-``read()`` waits for that period's state.  :func:`run_split` starts the
-feet process, runs the arms here and returns a
+Lockstep keeps the two timelines one: every session cycle's
+``platform.step()`` s become one ``lockstep_cmd`` (the effort, then that
+many periods) and the twins run exactly those periods, no more, no less.
+
+**Pipelined** (the default): the arms compute cycle ``k`` from the feet's
+state of cycle ``k - 1`` (``ros2:...?lockstep=1&lag=<periods per cycle>``):
+a transport delay of one session period (2 ms), as a real network
+teleoperation has, in exchange for both processes computing at the same
+time instead of waiting on each other across four process hops per
+cycle.  ``pipeline=False`` is the strict lockstep (no delay; the feet and
+the arms take turns).  Either way the state each cycle reads is exactly
+the one stamped ``t0 + (2k - lag) dt`` (``timeline=`` records them; the
+test asserts every period is there once).
+
+:func:`run_split` starts the feet process, runs the arms here and returns a
 :class:`~footpad.teleop.task.log.TaskResult` (``footpad demo --split``).
 """
 
@@ -50,7 +61,8 @@ def _t_end(c: Any, phases: tuple[str, ...] | None) -> float:
 def serve_feet(c: Any, network: NetworkConfig, *, phases: tuple[str, ...] | None = None,
                idle_timeout: float = 60.0) -> None:
     """The feet process: open, enable and script both twins as the in-process task does, then
-    serve them in lockstep until the task's end time or ``idle_timeout`` [s] without a command."""
+    serve them in lockstep until the task's end time or ``idle_timeout`` [s] without a command
+    or a service request."""
     import footpad
     from footpad.net.server import ServeOptions, Server
     from footpad.teleop.mapping import paper_preset
@@ -79,15 +91,21 @@ def serve_feet(c: Any, network: NetworkConfig, *, phases: tuple[str, ...] | None
             while any(plats[s].clock() - t0[s] < t_end - 1e-9 for s in plats):
                 server.step()
                 if server.idle_for() > idle_timeout:
-                    raise TimeoutError(f"no lockstep command for {idle_timeout:.0f} s: the arms process is gone")
+                    raise TimeoutError(f"no lockstep command or request for {idle_timeout:.0f} s: the arms process "
+                                       "is gone")
     finally:
         for p in plats.values():
             p.close()
 
 
 def run_arms(c: Any, network: NetworkConfig, *, progress: Progress | None = None,
-             phases: tuple[str, ...] | None = None, timeout: float = 60.0) -> Any:
-    """The arms process: the task's robot side on remote (lockstep) platforms; returns the TaskResult."""
+             phases: tuple[str, ...] | None = None, timeout: float = 60.0, pipeline: bool = True,
+             timeline: list[tuple[float, float, float]] | None = None) -> Any:
+    """The arms process: the task's robot side on remote (lockstep) platforms; returns the TaskResult.
+
+    ``pipeline``: read the feet one session period late (see the module docstring).
+    ``timeline``: if given, gets ``(session t, left state t, right state t)`` [s] per cycle (the
+    states the cycle used), then one row after the last cycle (the feet's final states)."""
     import footpad
     from footpad.teleop.mapping import paper_preset
     from footpad.teleop.session import TeleopSide
@@ -103,9 +121,13 @@ def run_arms(c: Any, network: NetworkConfig, *, progress: Progress | None = None
     _OverlappedSession = _overlapped_session_class()
     world = TaskWorld(c)
     plats: dict[str, Any] = {}
+    lag = int(round(c.period / 0.001)) if pipeline else 0  # the twins' period is 1 ms (checked below)
     try:
         for side in ("left", "right"):
-            plats[side] = footpad.open(f"ros2:/footpad/{side}?lockstep=1&timeout={timeout}", network=network)
+            plats[side] = footpad.open(f"ros2:/footpad/{side}?lockstep=1&lag={lag}&timeout={timeout}",
+                                       network=network)
+            if abs(plats[side].period - 0.001) > 1e-12:
+                raise ValueError(f"the split demo expects 1 ms twins, the server reports {plats[side].period} s")
             plats[side].enable()
         sides = []
         for side in ("left", "right"):
@@ -129,10 +151,15 @@ def run_arms(c: Any, network: NetworkConfig, *, progress: Progress | None = None
             ph = _phase_at(windows, t)
             samples = session.cycle()
             log.add(k, ph, samples, world.box_position(), world.box_mass)
+            if timeline is not None:
+                used = [s._state.t for s in sides]  # type: ignore[attr-defined]  # the states this cycle used
+                timeline.append((t, used[0], used[1]))
             if progress is not None and (k % every == 0 or k == n - 1):
                 progress((k + 1) / n, PHASES[ph])
         for p in plats.values():  # the session's last steps: wait until the feet have run them
-            p.read()
+            p.sync()
+        if timeline is not None:  # and the feet's time then: every period asked for, run once
+            timeline.append((session.t, *(plats[side].client.joint_arrays()[0] for side in ("left", "right"))))
         wall = time.perf_counter() - t_wall
     finally:
         for p in plats.values():
@@ -170,9 +197,11 @@ def _overlapped_session_class() -> Any:
 
 
 def run_split(config: Any = None, *, progress: Progress | None = None, phases: tuple[str, ...] | None = None,
-              domain: int | None = None) -> Any:
+              domain: int | None = None, pipeline: bool = True,
+              timeline: list[tuple[float, float, float]] | None = None) -> Any:
     """The task split in two processes on loopback: the feet in a child process, the arms here.
-    ``domain``: the DDS domain (default: a random one in 150..230, so concurrent runs do not meet)."""
+    ``domain``: the DDS domain (default: a random one in 150..230, so concurrent runs do not meet);
+    ``pipeline``, ``timeline``: see :func:`run_arms`."""
     c = config if config is not None else _config(1.0, 0, 0.0)
     dom = random.randint(150, 230) if domain is None else domain
     net = NetworkConfig(domain=dom)
@@ -183,7 +212,7 @@ def run_split(config: Any = None, *, progress: Progress | None = None, phases: t
     env = {k: v for k, v in os.environ.items() if k != "CYCLONEDDS_URI"}
     feet = subprocess.Popen(args, env=env)
     try:
-        result = run_arms(c, net, progress=progress, phases=phases)
+        result = run_arms(c, net, progress=progress, phases=phases, pipeline=pipeline, timeline=timeline)
         feet.wait(timeout=30)
     finally:
         if feet.poll() is None:
@@ -208,6 +237,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--noise", type=float, default=0.0)
     ap.add_argument("--domain", type=int, default=0)
     ap.add_argument("--phases", default="")
+    ap.add_argument("--no-pipeline", action="store_true", help="arms: strict lockstep (no one-period delay)")
     a = ap.parse_args(argv)
     c = _config(a.duration, a.seed, a.noise)
     phases = tuple(a.phases) or None
@@ -215,7 +245,7 @@ def main(argv: list[str] | None = None) -> None:
     if a.role == "feet":
         serve_feet(c, net, phases=phases)
     else:
-        r = run_arms(c, net, phases=phases)
+        r = run_arms(c, net, phases=phases, pipeline=not a.no_pipeline)
         print(r.metrics.table())
 
 
