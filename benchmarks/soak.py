@@ -1,7 +1,8 @@
 #!/usr/bin/env python
-"""Soak run: two supervised twins and the direct platform (emulated stack) for N minutes with random faults.
+"""Soak run: two supervised twins, the direct platform (emulated stack) and the STM32 link for N minutes with random faults.
 
     python benchmarks/soak.py --minutes 3 [--seed 0] [--mean-gap 8] [--transport modbus-tcp|canopen]
+                              [--stm32 1,2|1|2|none] [--fw-mean-gap 20]
 
 What runs, in one process, interleaved cycle by cycle:
 
@@ -13,7 +14,19 @@ What runs, in one process, interleaved cycle by cycle:
 * the direct platform on its emulated stack (lockstep; Modbus TCP or CANopen
   I/O node, Net F/T box streaming in real time) with a random
   :class:`footpad.sim.faults.FaultScript` (every Net F/T and I/O kind, stalls
-  50 ms - 5 s) played over the real channels.
+  50 ms - 5 s) played over the real channels;
+* the ``stm32:`` backend on the virtual firmware of each generation in
+  ``--stm32`` (gen1 230400 baud, gen2 921600 baud, a pty each with a
+  ``link`` symlink, a light numpy plant, rosserial timers x 0.2, telemetry
+  timeout and supervisor stale / watchdog periods 0.5 s), each
+  driven by its own 1 kHz wall-clock loop thread (a firmware link runs on
+  the wall clock, not in lockstep) with a spring-damper teleoperation law,
+  and a random :class:`~footpad.sim.faults.FaultScript` of the ``fw_*``
+  kinds (stalls 50 ms - 5 s, corrupted bursts, lost frames, resets,
+  unplug / replug, time-sync starvation, wrong-side firmware, gen2's own
+  emergency).  Recovery there is what a user does: ``clear_faults()`` (with
+  ``reset=True`` when the gen2 firmware's emergency is sticky), ``home()``
+  when the firmware lost its reference, ``enable()``; retried every 0.3 s.
 
 Whenever a platform latches a fault the loop records it, waits until its
 cause is gone, calls ``clear_faults()`` + ``enable()`` and checks the
@@ -96,7 +109,12 @@ def main() -> int:
     ap.add_argument("--mean-gap", type=float, default=8.0, help="mean time between injected faults [s]")
     ap.add_argument("--transport", choices=("modbus-tcp", "canopen"), default="modbus-tcp")
     ap.add_argument("--no-tracemalloc", action="store_true")
+    ap.add_argument("--stm32", default="1,2", help="firmware generations on the STM32 link: 1,2 / 1 / 2 / none")
+    ap.add_argument("--fw-mean-gap", type=float, default=20.0, help="mean time between firmware faults [s]")
     args = ap.parse_args()
+    gens = [] if args.stm32 == "none" else sorted({int(g) for g in args.stm32.split(",")})
+    if any(g not in (1, 2) for g in gens):
+        ap.error("--stm32: generations 1 and / or 2, or none")
 
     import tempfile
 
@@ -107,7 +125,8 @@ def main() -> int:
     from footpad.state import Mode
 
     length = args.minutes * 60.0
-    print(run_header("soak", False, f"{args.minutes:g} min, seed {args.seed}, {args.transport}, "
+    print(run_header("soak", False, f"{args.minutes:g} min, seed {args.seed}, {args.transport}, stm32 "
+                     f"{'+'.join(f'gen{g}' for g in gens) or 'none'}, "
                      f"tracemalloc {'off' if args.no_tracemalloc else 'on'}"), flush=True)
     rng = np.random.default_rng(args.seed)
     tmp = Path(tempfile.mkdtemp(prefix="footpad-soak-"))
@@ -141,15 +160,19 @@ def main() -> int:
     player = FaultPlayer(script, box=stack.box, io_node=stack.server)
     twin_events = sorted(float(x) for x in rng.uniform(5.0, max(6.0, length), int(length / (2 * args.mean_gap))))
 
+    gc.collect()  # before the links start: a full collection holds the GIL long enough to starve their readers
+    links = [StmLink.start(g, tmp, safety, args.seed, length, args.fw_mean_gap) for g in gens]
+    sides += [lk.side for lk in links]
     if not args.no_tracemalloc:
         tracemalloc.start(1)
-    gc.collect()
     t_start = time.monotonic()
     hard_deadline = t_start + length + 120.0
     minute_rows = []
     base = {"rss": rss_mb(), "traced": tracemalloc.get_traced_memory()[0] if tracemalloc.is_tracing() else 0,
             "threads": threading.active_count(), "fds": open_fds()}
     player.start()
+    for lk in links:
+        lk.run(t_start)
     next_minute = t_start + 60.0
     minute = 1
     snap1 = None  # tracemalloc snapshot after the first minute (warm-up excluded from the growth)
@@ -196,9 +219,9 @@ def main() -> int:
                f"{(tracemalloc.get_traced_memory()[0] / 1e6) if tracemalloc.is_tracing() else float('nan'):.2f}",
                f"{threading.active_count()}", f"{open_fds()}"]
         for sd in sides:
-            c = np.asarray(sd.cycle_s) * 1e3
+            taken, sd.cycle_s = sd.cycle_s, []  # (a link thread appends to the new list)
+            c = np.asarray(taken) * 1e3
             row += [f"{np.median(c):.2f}/{np.percentile(c, 99):.2f}/{c.max():.1f}" if len(c) else "-"]
-            sd.cycle_s = []
         row.append(str(sum(sum(sd.faults.values()) for sd in sides)))
         minute_rows.append(row)
         print("  minute " + " | ".join(row), flush=True)
@@ -218,7 +241,7 @@ def main() -> int:
                     sd.p.estop("soak: scripted software e-stop")  # type: ignore[attr-defined]
                 else:
                     sd.starve_until = now + 0.15 * 20  # lockstep twins run ~20x faster than 1 kHz wall
-            for sd in sides:
+            for sd in sides[:3]:  # the STM32 links run in their own threads
                 step_side(sd, now)
             if now >= next_minute:
                 minute_row(f"{minute}")
@@ -229,16 +252,23 @@ def main() -> int:
     finally:
         snap2 = tracemalloc.take_snapshot() if tracemalloc.is_tracing() and snap1 is not None else None
         player.stop()
+        for lk in links:
+            lk.stop()
         for sd in sides:
-            try:
-                sd.p.close()  # type: ignore[attr-defined]
-            except Exception:
-                pass
+            # closed in a helper thread with a bound: a platform whose lock is stuck (a deadlock is a
+            # finding) must not keep the soak from printing its table
+            closer = threading.Thread(target=_close_quietly, args=(sd.p,), daemon=True)
+            closer.start()
+            closer.join(timeout=15.0)
+            if closer.is_alive():
+                print(f"{sd.name}: close() did not return within 15 s (stuck: a deadlock?)", flush=True)
+        for lk in links:
+            lk.srv.stop()
     end = {"rss": rss_mb(), "traced": tracemalloc.get_traced_memory()[0] if tracemalloc.is_tracing() else 0,
            "threads": threading.active_count(), "fds": open_fds()}
     print()
     print_table(["min", "RSS MB", "traced MB", "thr", "fds"] + [f"{sd.name} ms p50/p99/max" for sd in sides]
-                + ["faults"], minute_rows, [4, 7, 9, 4, 4, 26, 26, 30, 6])
+                + ["faults"], minute_rows, [4, 7, 9, 4, 4, 26, 26, 30] + [26] * len(links) + [6])
     print()
     print(f"run {time.monotonic() - t_start:.1f} s; growth over the run: RSS {end['rss'] - base['rss']:+.1f} MB, "
           f"traced {(end['traced'] - base['traced']) / 1e6:+.2f} MB, threads {end['threads'] - base['threads']:+d} "
@@ -255,14 +285,201 @@ def main() -> int:
     played = collections.Counter(pf.fault.kind for pf in player.played if not pf.error)
     refused = [pf for pf in player.played if pf.error]
     print(f"faults injected into the direct stack: {dict(played)}" + (f"; refused {len(refused)}" if refused else ""))
+    for lk in links:
+        fw_played = collections.Counter(pf.fault.kind for pf in lk.player.played if not pf.error)
+        print(f"faults injected into the gen{lk.gen} firmware: {dict(fw_played)}; link: {lk.report()}")
+        print("  " + ", ".join(f"{pf.began - t_start:.1f} s {pf.fault.kind}"
+                               + (f" {pf.fault.duration:.2f} s" if pf.fault.duration else "")
+                               for pf in lk.player.played))
     for sd in sides:
         print(f"{sd.name}: faults latched {dict(sd.faults)}, recoveries {sd.recoveries}, "
               f"jumps on recovery {sd.jumps} (first effort after enable() > 3 ramp steps of 45.3 N)")
+    for lk in links:
+        for line in lk.unexpected:
+            print(f"  not within 3 s of a firmware fault: {line}")
     print("every latched fault:")
     for sd in sides:
         for line in sd.fault_log:
             print("  " + line)
     return 1 if any(sd.jumps for sd in sides) else 0
+
+
+def _close_quietly(p) -> None:  # type: ignore[no-untyped-def]
+    try:
+        p.close()
+    except Exception:
+        pass
+
+
+class StmLink:
+    """One STM32 link of the soak: a virtual firmware on a pty, the ``stm32:`` platform on it, its
+    fault player and the wall-clock loop thread that teleoperates and recovers it."""
+
+    K = np.array([40.0, 40.0, 0.1, 0.05, 0.05])  #: teleoperation spring [N/m, N/m, Nm/rad x3]
+    D = np.array([12.0, 12.0, 0.05, 0.03, 0.03])  #: damping [N s/m, N s/m, Nm s/rad x3]
+    CLIP = np.array([2.0, 2.0, 0.06, 0.04, 0.04])  #: the spring-damper's bound [N, N, Nm x3]
+    PUSH = np.array([0.8, 0.8, 0.02, 0.0, 0.0])  #: amplitude of the slowly varying push (below CLIP)
+
+    def __init__(self, gen: int, srv, p, side: Side, player) -> None:  # type: ignore[no-untyped-def]
+        self.gen, self.srv, self.p, self.side, self.player = gen, srv, p, side, player
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.t_enable = -1.0
+        self.ramp_seen = 0
+        self.unexpected: list[str] = []
+
+    @classmethod
+    def start(cls, gen: int, tmp: Path, safety, seed: int, length: float, mean_gap: float) -> "StmLink":  # type: ignore[no-untyped-def]
+        import footpad
+        from footpad.drivers.rosserial import gen1
+        from footpad.model.spec import PlatformSpec
+        from footpad.sim.faults import FW_KINDS, FaultPlayer, FaultScript
+        from footpad.sim.rosserial.plant import SimplePlant
+        from footpad.sim.rosserial.serial_port import FirmwareServer
+
+        if gen == 1:
+            from footpad.sim.rosserial.firmware import FirmwareConfig, VirtualFirmware
+
+            spec = PlatformSpec.paper("right")
+            fw = VirtualFirmware(SimplePlant(spec), spec, config=FirmwareConfig(boot_state=gen1.NORMAL,
+                                                                                timer_scale=0.2))
+        else:
+            from footpad.sim.rosserial.firmware_gen2 import Firmware2Config, VirtualFirmware2
+
+            spec = PlatformSpec.gen2("right")
+            fw = VirtualFirmware2(SimplePlant(spec), spec, config=Firmware2Config(homing_scale=0.1, timer_scale=0.2))
+        srv = FirmwareServer(fw, "pty", link=tmp / f"footpad-gen{gen}").start()
+        # telemetry staleness 0.5 s (the link's and the supervisor's, as in the tests): the firmware emulation shares this
+        # loaded process, and the gen2 firmware blocks its loop while it fetches its parameters
+        import dataclasses
+
+        # watchdog 0.5 s: a link's loop thread shares the GIL with the lockstep twins, the direct stack
+        # and both firmware emulations; the shipped 0.15 s tripped on that starvation in a pilot run
+        link_safety = dataclasses.replace(safety, stale_period=0.5, watchdog_period=0.5)
+        p = footpad.open(srv.platform_url(generation=gen, timeout=0.5), safety=link_safety, reconnect_interval=0.05)
+        script = FaultScript.random(seed + 100 * gen, length, FW_KINDS, mean_gap=mean_gap, start=5.0)
+        player = FaultPlayer(script.for_devices(False, None, firmware=gen), firmware=srv)
+        link = cls(gen, srv, p, Side(f"stm32 gen{gen}", p, None), player)
+        from footpad.errors import FootpadError
+
+        for attempt in range(10):  # a homing aborted by a telemetry gap of the loaded machine: again
+            try:
+                link._recover()
+                break
+            except FootpadError as exc:
+                print(f"  stm32 gen{gen} start, attempt {attempt + 1}: {str(exc)[:160]}", flush=True)
+                if attempt == 9:
+                    raise
+                time.sleep(0.5)
+        return link
+
+    def run(self, t_start: float) -> None:
+        self.t_start = t_start
+        self.player.start()
+        self._thread = threading.Thread(target=self._loop, name=f"soak-stm32-gen{self.gen}", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=10.0)
+        self.player.stop()
+
+    def close(self) -> None:
+        try:
+            self.p.close()
+        finally:
+            self.srv.stop()
+
+    def _want(self, s) -> np.ndarray:  # type: ignore[no-untyped-def]
+        t = time.monotonic() - self.t_start
+        tau = np.clip(-self.K * s.q - self.D * s.dq, -self.CLIP, self.CLIP)
+        tau += self.PUSH * np.array([math.sin(0.9 * t), math.cos(0.7 * t), math.sin(0.5 * t), 0.0, 0.0])
+        tau[~np.asarray(self.p.spec.joints.actuated)] = 0.0
+        return tau
+
+    def _recover(self) -> None:
+        from footpad.errors import FaultError
+
+        p = self.p
+        try:
+            p.clear_faults()
+        except FaultError:
+            if self.gen != 2:
+                raise
+            p.clear_faults(reset=True)  # the gen2 firmware's sticky emergency: an MCU reset
+        actuated = np.asarray(p.spec.joints.actuated, dtype=bool)
+        if not p.read().homed[actuated].all():
+            if self.gen == 2:
+                p.home()
+            else:  # the gen1 firmware homes on request, then centers and reaches normal by itself
+                p.request_device_state("homing")
+                deadline = time.monotonic() + 30.0
+                while p.read().device_state != "normal" and time.monotonic() < deadline:
+                    time.sleep(0.01)
+        self.t_enable = time.monotonic()  # the ramp starts inside enable(): this bounds its elapsed time
+        p.enable()
+
+    def _loop(self) -> None:
+        from footpad.errors import FootpadError
+        from footpad.model.spec import JOINT_NAMES
+        from footpad.state import Mode
+
+        sd, p = self.side, self.p
+        while not self._stop.is_set():
+            t0 = time.perf_counter()
+            now = time.monotonic()
+            try:
+                s = p.read()
+                if p.mode is not Mode.ENABLED:
+                    if sd.waiting_since is None:
+                        sd.waiting_since = now
+                        for f in p.faults:
+                            if f.latched:
+                                sd.faults[f.code.value] += 1
+                                sd.fault_log.append(f"{now - self.t_start:8.2f} s {sd.name}: {f.code.value}: "
+                                                    f"{f.cause[:90]}")
+                                if not self._explained(now):
+                                    self.unexpected.append(sd.fault_log[-1])
+                    if now - sd.waiting_since > 0.3:
+                        sd.waiting_since = now  # retry every 0.3 s while the cause lasts
+                        self._recover()
+                        if p.mode is Mode.ENABLED:
+                            sd.recoveries += 1
+                            sd.waiting_since = None
+                            self.ramp_seen = 0
+                else:
+                    want = self._want(s)
+                    applied = p.command_effort(want)
+                    if self.ramp_seen < 3 and sd.recoveries:
+                        self.ramp_seen += 1
+                        frac = min(1.0, (time.monotonic() - self.t_enable) / p.safety_config.ramp_time)
+                        d = p.decision  # a virtual wall may push beyond the request (inward): not a jump
+                        walls = [f"wall:{n}" in d.limits for n in JOINT_NAMES] if d is not None else [False] * 5
+                        over = [abs(applied[i]) > abs(want[i]) * frac + 1e-9 and not walls[i] for i in range(5)]
+                        if any(over) or (d is not None and d.ramp > frac + 1e-9):
+                            sd.jumps += 1  # an effort above the ramp envelope right after enable()
+                            sd.fault_log.append(f"{now - self.t_start:8.2f} s {sd.name}: JUMP applied "
+                                                f"{np.round(applied, 4).tolist()} requested {np.round(want, 4).tolist()}"
+                                                f" ramp fraction {frac:.4f}")
+            except FootpadError:
+                pass
+            p.step()
+            sd.cycle_s.append(time.perf_counter() - t0)
+
+    def _explained(self, now: float) -> bool:
+        """A fault is expected while a firmware fault runs or within 3 s after one ended."""
+        for pf in list(self.player.played):
+            end = pf.ended if pf.ended is not None else now
+            if pf.began - 0.05 <= now <= end + 3.0:
+                return True
+        return False
+
+    def report(self) -> str:
+        st = self.p.telemetry_stats()  # type: ignore[attr-defined]
+        return (f"negotiations {st['negotiations']}, reconnects {st['reconnects']}, efforts withheld by the "
+                f"pacing {self.p.withheld_efforts}, output drops {self.p.session.stats.output_drops}, "  # type: ignore[attr-defined]
+                f"faults outside a firmware fault's window: {len(self.unexpected)}")
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -126,3 +127,80 @@ def test_negative_control_canopen_without_rewrite_the_node_holds_the_stale_value
         t_resume, after = stall_and_resume(p, wait=1.0)
         assert not [v for _, kind, v in after if kind == "analog"]
         assert p.emulation.module.ao[0] > 0.1 and p.emulation.twin.effort[0] > 1.0  # still pushing
+
+
+# --------------------------------------------------------------------------------------------------
+# The STM32 link (rosserial over a pty / TCP): a firmware whose main loop blocks for 1.5 s in the
+# middle of teleoperation must read the zero when it resumes, not the efforts the host wrote before
+# it noticed the stale telemetry.  The virtual firmware records every FootInputMsg it decodes
+# (``fw.inputs``, device clock = time.monotonic()).
+#
+# What a host can guarantee: bytes handed to the device side cannot be recalled, and the firmware can
+# block between the host's reply to its last telemetry frame and reading it.  So at most ONE non-zero
+# frame -- that reply, written before anything could tell -- may precede the zero (in the same read);
+# every frame written after the telemetry stopped is withheld (the pacing) and the zero follows at
+# once.  The test asserts that bound; the negative control shows the old behaviour breaking it.
+
+from footpad.backends.rosserial_link import RosserialLinkPlatform  # noqa: E402
+from footpad.sim.faults import FaultPlayer, FaultScript, TimedFault  # noqa: E402
+from test_fault_firmware_helpers import (  # noqa: E402
+    event_time, faulted, is_zero_input, open_link, run_until, serve, stale_bound, teleoperate, to_effort,
+)
+
+STALL = 1.5  # [s] the issue's scenario
+
+
+def stall_mid_teleoperation(gen: int, port: str) -> tuple[list, Any, float]:
+    """Teleoperate at 1 kHz, stall the firmware's loop for STALL s, keep the loop running through the
+    resume; returns (every FootInputMsg the firmware decoded after resuming, the platform's faults,
+    the detection latency [s] and the bound it must meet)."""
+    with serve(gen, port) as srv:
+        fw = srv.firmware
+        p = open_link(srv, gen)
+        try:
+            to_effort(p, gen)
+            t0 = time.monotonic()
+            teleoperate(p, 0.6, t0)
+            assert p.mode is Mode.ENABLED and not is_zero_input(fw.last_input)  # effort flowing
+            player = FaultPlayer(FaultScript((TimedFault(0.0, "fw_stall", duration=STALL),)), firmware=srv).start()
+            t_fault = run_until(p, lambda: faulted(p), STALL + 2.0, t0)
+            faults = p.faults
+            latency = t_fault - event_time(srv, "stall")
+            run_until(p, lambda: event_time(srv, "stall end") < float("inf"), STALL + 2.0, t0)
+            t_resume = event_time(srv, "stall end")
+            teleoperate(p, 0.3, t0)  # the loop keeps commanding after the resume
+            player.stop()
+            after = [m for t, m in list(fw.inputs) if t >= t_resume]
+            drops = p.session.stats.output_drops
+            bound = stale_bound(p)
+        finally:
+            p.close()
+        return after, (faults, latency, bound, drops), t_resume
+
+
+@pytest.mark.parametrize("gen, port", [(1, "pty"), (1, "socket://127.0.0.1:0"), (2, "pty")],
+                         ids=["gen1-pty", "gen1-tcp", "gen2-pty"])
+def test_resumed_firmware_reads_the_zero_first(gen, port):
+    after, (faults, latency, bound, drops), _ = stall_mid_teleoperation(gen, port)
+    assert FaultCode.STALE_TELEMETRY in {f.code for f in faults}, faults
+    assert latency <= bound, (latency, bound)
+    assert drops >= 1  # the session's output buffer was reset before the fault's zero
+    assert after, "the resumed firmware decoded no FootInputMsg"
+    first_zero = next((i for i, m in enumerate(after) if is_zero_input(m)), None)
+    assert first_zero is not None and first_zero <= 1, after[:3]  # the zero, after at most the one reply
+    assert all(is_zero_input(m) for m in after[first_zero:]), [m for m in after if not is_zero_input(m)][:3]
+    print(f"\n[reliability] fw_stall {STALL} s (gen{gen}, {port}): stale after {latency * 1e3:.0f} ms "
+          f"(bound {bound * 1e3:.0f} ms); on resume {first_zero} non-zero frame(s) before the zero, "
+          f"{len(after)} effort frames read")
+
+
+@pytest.mark.parametrize("gen", [1, 2])
+def test_negative_control_unpaced_efforts_reach_the_resumed_firmware(gen, monkeypatch):
+    """The old behaviour (every command written at once, whatever the telemetry): the same check
+    catches the efforts queued for the stalled firmware arriving ahead of the zero."""
+    monkeypatch.setattr(RosserialLinkPlatform, "_effort_gate", lambda self, tau: True)
+    after, _, _ = stall_mid_teleoperation(gen, "pty")
+    stale = next((i for i, m in enumerate(after) if is_zero_input(m)), len(after))
+    assert stale > 1 and not is_zero_input(after[0]), (stale, after[:3])  # beyond the fix's bound
+    print(f"\n[reliability] negative control gen{gen}: {stale} stale effort frames reached the resumed "
+          "firmware ahead of the zero")

@@ -13,7 +13,30 @@ platform (the firmware has no command watchdog).
 A subclass sets ``self.session`` (a started
 :class:`~footpad.drivers.rosserial.session.RosserialSession`),
 ``self._closing`` and ``self._sample`` (the newest decoded telemetry, with
-``.stamp``) before it uses these helpers.
+``.stamp`` and ``.t``, its host arrival time) before it uses these helpers.
+
+**Nothing stale reaches a firmware that resumes.**  Bytes written into a
+serial link cannot be recalled once the device side holds them (its UART
+receive buffer, a pty, a TCP peer), and neither firmware generation has a
+command watchdog: a firmware whose main loop blocked reads, when it resumes,
+everything the host wrote meanwhile.  So the effort is *paced by the
+telemetry* (:meth:`RosserialLinkPlatform._effort_gate`, called by the
+backends' ``_write_effort``): at most one non-zero effort frame per
+telemetry frame received, and none while the newest telemetry frame is
+older than :attr:`RosserialLinkPlatform.write_gate` (``timeout / 2``); a
+command withheld meanwhile is not lost -- the next telemetry frame's
+decision writes it (:meth:`RosserialLinkPlatform._after_cycle`).  A zero
+after a non-zero effort is written at once, repeated zeros at most once per
+telemetry frame; the exit and fault zeros always.  On the stale-telemetry fault the session's
+output buffer is discarded (:meth:`RosserialSession.drop_output`, pyserial's
+``reset_output_buffer()``: what a USB CDC device that stopped reading has
+not taken yet) before the fault's zero is written; on a link loss the port
+is reset and closed.  At most one non-zero frame -- written in reply to the
+firmware's last telemetry frame, before anything could tell that it
+stalled -- can precede the zero; none does when the firmware had read its
+input before it blocked (docs/reliability.md).  Pacing also keeps the host
+-> device direction within the line rate (a 1 kHz loop of 30-byte gen1
+frames alone would need 300 kbaud on the 230400 baud UART).
 """
 
 from __future__ import annotations
@@ -21,6 +44,7 @@ from __future__ import annotations
 import math
 import signal
 import threading
+import time
 import weakref
 from typing import Any, Callable
 
@@ -40,6 +64,83 @@ class RosserialLinkPlatform(Platform):
     _closing: bool = False
     _sample: Any = None
     _sig: tuple[Any, Any] | None = None
+    #: [s] no non-zero effort is written while the newest telemetry frame is
+    #: older than this (the backends set ``timeout / 2``: well under the
+    #: stale-telemetry fault)
+    write_gate: float = 0.05
+    _credit: bool = False  # a telemetry frame arrived since the last non-zero effort frame
+    _withheld: bool = False  # the newest decision's non-zero effort was not written yet
+    _sent_zero: bool = False  # the last effort frame written was zero
+    _zero_credit: bool = False  # a telemetry frame arrived since the last zero frame
+    #: non-zero effort frames the pacing held back (a later frame carried the newest effort)
+    withheld_efforts: int = 0
+    _foreign_reported: bool = False
+
+    # ------------------------------------------------------------ pacing
+
+    def _effort_gate(self, tau: NDArray[np.float64]) -> bool:
+        """May the effort frame for ``tau`` be written now?  Zero: at once
+        after a non-zero frame; a repeated zero at most once per telemetry
+        frame (the device holds it already; a 1 kHz loop of zeros, e.g. a
+        homing procedure's, would overrun the line).  Non-zero: once per
+        telemetry frame received, and only while the newest one is younger
+        than :attr:`write_gate`; otherwise it is held back (False) and the
+        next telemetry frame's cycle writes the newest decision.  The exit and
+        fault zeros (``_write_zero``) bypass the gate.  Called by the
+        backends' ``_write_effort`` (the single write path)."""
+        if not np.any(tau):
+            self._withheld = False
+            if self._sent_zero and not self._zero_credit:
+                return False  # the device holds this zero already: repeat it at most once per telemetry frame
+            self._sent_zero, self._zero_credit = True, False
+            return True
+        s = self._sample
+        if s is None or not self._credit or time.monotonic() - s.t > self.write_gate:
+            self._withheld = True
+            self.withheld_efforts += 1
+            return False
+        self._credit = False
+        self._withheld = False
+        self._sent_zero = False
+        return True
+
+    def _telemetry_arrived(self) -> None:
+        """A telemetry frame arrived (reader thread, before its cycle): one
+        non-zero effort frame (or one repeated zero) may be written again."""
+        self._credit = True
+        self._zero_credit = True
+        self._foreign_reported = False
+
+    def _after_cycle(self) -> None:
+        """After a telemetry frame's cycle (platform lock held): write the
+        newest decision if the pacing held it back and nothing was written
+        on this frame (through the supervisor: ``_decide``)."""
+        if self._withheld and self._credit and not self.closed:
+            try:
+                self._decide(None, force_write=True)
+            except LinkError:
+                pass  # the write failed: the session dropped the port and LINK_LOSS is latched
+
+    def _drop_queued_output(self) -> None:
+        """Stale telemetry: discard what is still queued for the device
+        before the fault's zero is written (see the module docstring)."""
+        self._credit = False
+        self.session.drop_output()
+
+    def _check_foreign(self, expected: str, message_type: str) -> None:
+        """Reader thread: a device that announced (since our last request,
+        newest per message type) a publisher of our telemetry type under
+        another name -- the other side's build -- latches a ``device`` fault
+        naming both, once per telemetry gap."""
+        if self._foreign_reported or not self.session.link_up:
+            return
+        for (kind, name), info in self.session.foreign_announcements().items():
+            if kind == 0 and info.message_type == message_type:
+                self._foreign_reported = True
+                self._fault_from_reader(FaultCode.DEVICE, f"the firmware announces {name} ({message_type}), this "
+                                        f"platform expects {expected}: wrong-side firmware (or a spec of the "
+                                        "wrong side)?")
+                return
 
     # ------------------------------------------------------- reader thread
 
@@ -78,7 +179,10 @@ class RosserialLinkPlatform(Platform):
             raise LinkError(f"{self.url}: link lost ({self.session.link_reason}); footpad reconnects by itself "
                             "when the device is back, then call clear_faults()")
         if not self.session.configured:
-            raise LinkError(f"{self.url}: the firmware is (re-)negotiating topics; retry in a moment")
+            foreign = ", ".join(f"{n} ({i.message_type})" for (_, n), i in
+                                self.session.foreign_announcements().items())
+            raise LinkError(f"{self.url}: the firmware is (re-)negotiating topics; retry in a moment"
+                            + (f" (it announces {foreign}, which this platform does not use)" if foreign else ""))
 
     def command_effort(self, tau: ArrayLike) -> NDArray[np.float64]:
         """See :meth:`Platform.command_effort`; :class:`~footpad.errors.LinkError`

@@ -63,7 +63,13 @@ garbage collection (a finalizer holding only the link) all send
 firmware has no watchdog, and ``normal`` with a zero wrench is its only
 state without effort (a homing in progress is aborted).
 
-Faults: no frame within ``timeout`` -> ``stale_telemetry``; the port fails
+Effort frames are paced by the telemetry (at most one non-zero frame per
+telemetry frame, none into telemetry older than ``timeout / 2``; see
+:mod:`footpad.backends.rosserial_link`): nothing stale queues up for a
+firmware whose loop blocked.
+
+Faults: no frame within ``timeout`` -> ``stale_telemetry`` (what is still
+queued for the device is discarded first, then the zero); the port fails
 (cable pulled, pty closed, socket closed) -> ``link_loss``, commands raise
 :class:`~footpad.errors.LinkError`; the session reopens the port and
 re-negotiates by itself; ``clear_faults()`` once telemetry flows again.
@@ -139,6 +145,7 @@ class Stm32Platform(RosserialLinkPlatform):
         self.port_url = port_url
         self.baud = int(baud)
         self.timeout = float(timeout)  #: telemetry staleness [s]
+        self.write_gate = self.timeout / 2  #: no non-zero effort into older telemetry [s] (see rosserial_link)
         self.profile = profile
         self.output_topic, self.input_topic = profile.topics(spec.side)
         self._build_maps()
@@ -277,21 +284,28 @@ class Stm32Platform(RosserialLinkPlatform):
             self._state_pending = False
         if self._try_lock():
             try:
+                self._telemetry_arrived()
                 # the supervisor decides on every frame (watchdog, walls, velocity), then the hooks run
                 self._cycle()
+                self._after_cycle()
             except Exception:
                 log.exception("%s: cycle on a telemetry frame failed", self.url)
             finally:
                 self._lock.release()
 
     def _on_idle(self, now: float) -> None:
-        if self._stale or self._closing or self._sample is None or not self.session.link_up:
+        if self._closing or self._sample is None or not self.session.link_up:
+            return
+        if self._stale or not self.session.configured:
+            self._check_foreign(self.output_topic, self.profile.output.type)
+        if self._stale:
             return
         last = self._sample.t
         if now - last > self.timeout:
             self._stale = True
             if self._try_lock():
                 try:
+                    self._drop_queued_output()
                     self.raise_fault(FaultCode.STALE_TELEMETRY,
                                      f"no {self.profile.output.type} for {now - last:.3f} s (timeout {self.timeout:g} s)")
                 finally:
@@ -350,9 +364,10 @@ class Stm32Platform(RosserialLinkPlatform):
         if dev in (gen1.HOMING, gen1.CENTERING) and not self._state_pending:
             return np.zeros(N_JOINTS)  # the firmware ignores the wrench while it homes / centers
         state_des = self._state_des if self._state_pending else dev
-        self._send(tau, state_des)
         applied = np.clip(tau, -self._max_effort, self._max_effort)
         applied[~self._actuated] = 0.0
+        if self._effort_gate(tau):  # paced by the telemetry: nothing stale queues up for a stalled firmware
+            self._send(tau, state_des)
         return applied
 
     def _close_device(self) -> None:

@@ -24,6 +24,11 @@ firmware through CENTERING to TELEOPERATION; ``center()`` (no target) drives
 setState(CENTERING).  Every setState carries exactly five effort components
 (NORMAL only, unless the firmware impedance is on).
 
+Effort frames are paced by the telemetry like the first generation's (at
+most one non-zero frame per telemetry frame, none into telemetry older than
+``timeout / 2``; :mod:`footpad.backends.rosserial_link`); on stale
+telemetry what is still queued is discarded before the zero.
+
 Exit paths (close, exception, Ctrl-C, SIGTERM, garbage collection) and
 every latched fault send a zero FootInputMsg, then setState(EMERGENCY): the
 firmware has no FootInput watchdog.  The ESCON driver-fault emergency is
@@ -94,6 +99,7 @@ class Stm32Gen2Platform(RosserialLinkPlatform):
         if not timeout > 0:
             raise CommandError(f"timeout must be positive, got {timeout!r} s")
         self.port_url, self.baud, self.timeout = port_url, int(baud), float(timeout)
+        self.write_gate = self.timeout / 2  #: no non-zero effort into older telemetry [s] (see rosserial_link)
         self.service_timeout = float(service_timeout)
         self.sticky_after = float(sticky_after)  #: [s] EMERGENCY against a request before it counts as sticky
         self.profile = gen2.GEN2
@@ -110,6 +116,7 @@ class Stm32Gen2Platform(RosserialLinkPlatform):
         self._pending = False
         self._device_procedure = False
         self._sticky = False
+        self._expect_boot = False  # reset_device() is waiting for the reboot it asked for
         self._components: tuple[int, ...] = gen2.DEFAULT_COMPONENTS
         self._impedance: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]] | None = None
         self._negotiations = 0
@@ -125,6 +132,7 @@ class Stm32Gen2Platform(RosserialLinkPlatform):
         session.events.on_link_lost = weak_callback(ref, "_on_link_lost")
         session.events.on_error = weak_callback(ref, "_on_error")
         session.events.on_configured = weak_callback(ref, "_on_configured")
+        session.events.on_device_boot = weak_callback(ref, "_on_device_boot")
         try:
             session.request_topics()
             session.wait_configured(connect_timeout)
@@ -210,12 +218,16 @@ class Stm32Gen2Platform(RosserialLinkPlatform):
         prev, self._prev_state = self._prev_state, state
         if prev == HOMING and state == CENTERING:
             self._homed = True  # the firmware set its offsets at this transition
+        if state == TELEOPERATION and prev in (HOMING, CENTERING) and self._requested in (HOMING, CENTERING):
+            self._requested = TELEOPERATION  # the requested procedure handed over by itself
         if self._pending and state == self._requested:
             self._pending = False
         if self._try_lock():
             try:
+                self._telemetry_arrived()
                 self._check_sticky(t, state)
                 self._cycle()
+                self._after_cycle()
             except Exception:
                 log.exception("%s: cycle on a telemetry frame failed", self.url)
             finally:
@@ -230,11 +242,16 @@ class Stm32Gen2Platform(RosserialLinkPlatform):
             self.raise_fault(FaultCode.DEVICE, STICKY_CAUSE.format(req=gen2.STATE_NAMES.get(req, req)))
 
     def _on_idle(self, now: float) -> None:
-        if self._stale or self._closing or self._sample is None or not self.session.link_up:
+        if self._closing or self._sample is None or not self.session.link_up:
+            return
+        if self._stale or not self.session.configured:
+            self._check_foreign(self.names.output, gen2.FOOT_OUTPUT.type)
+        if self._stale:
             return
         if now - self._sample.t > self.timeout and self._try_lock():
             self._stale = True
             try:
+                self._drop_queued_output()
                 self.raise_fault(FaultCode.STALE_TELEMETRY, f"no {gen2.FOOT_OUTPUT.type} for "
                                  f"{now - self._sample.t:.3f} s (timeout {self.timeout:g} s)")
             finally:
@@ -243,6 +260,18 @@ class Stm32Gen2Platform(RosserialLinkPlatform):
     def _on_link_lost(self, reason: str) -> None:
         self._homed = False  # USB powers the Nucleo: a pulled cable is a power cycle
         self._fault_from_reader(FaultCode.LINK_LOSS, f"{self.port_url}: {reason}")
+
+    def _on_device_boot(self) -> None:
+        """The firmware announced its topics unprompted: an MCU reset (power
+        cycle with the host attached, RESET_UC): its offsets are gone."""
+        if self._closing or self._sample is None:
+            return
+        self._homed = False
+        if self._requested == RESET_UC or self._expect_boot:
+            self._expect_boot = False
+            return  # asked for (reset_device(), request_device_state("reset_uc"))
+        self._fault_from_reader(FaultCode.DEVICE, "the firmware rebooted (it announced its topics unprompted): "
+                                "homing is lost; clear_faults(), home(), then enable()")
 
     def _on_configured(self) -> None:
         self._negotiations += 1
@@ -290,9 +319,10 @@ class Stm32Gen2Platform(RosserialLinkPlatform):
         s = self._sample
         if s is None or s.state != TELEOPERATION:
             tau = np.zeros(N_JOINTS)  # ignored outside TELEOPERATION: never leave a stale effort behind
-        self.session.publish(self.names.input, gen2.encode_input(self.to_input(tau)))
         applied = np.clip(tau, -self._max_effort, self._max_effort)
         applied[~self._actuated] = 0.0
+        if self._effort_gate(tau):  # paced by the telemetry: nothing stale queues up for a stalled firmware
+            self.session.publish(self.names.input, gen2.encode_input(self.to_input(tau)))
         return applied
 
     def _write_zero(self) -> None:
@@ -353,6 +383,7 @@ class Stm32Gen2Platform(RosserialLinkPlatform):
         self._check_open()
         before = self.session.stats.negotiations
         self._requested, self._pending, self._homed = EMERGENCY, False, False
+        self._expect_boot = True
         self.session.publish(self.names.input, gen2.encode_input(self.to_input(np.zeros(N_JOINTS))), force=True)
         self.session.send_request(self.names.set_state, gen2.encode_set_state(RESET_UC))
         deadline = time.monotonic() + timeout
@@ -424,8 +455,15 @@ class Stm32Gen2Platform(RosserialLinkPlatform):
                     self._mode = Mode.CENTERING
                 elif self._mode in (Mode.HOMING, Mode.CENTERING, Mode.ENABLED) and self._procedure is None:
                     self._mode = Mode.IDLE
-        # the call waits for the reader thread: never under the platform lock
-        new = gen2.decode_set_state_response(self.session.call(self.names.set_state, payload, self.service_timeout))
+        # the call waits for the reader thread: never under the platform lock.  The sticky-emergency
+        # clock starts when the firmware answered (it applies the state at the end of its next step),
+        # not when the request left: a late answer on a loaded host is no driver fault
+        self._requested_at = math.inf
+        try:
+            new = gen2.decode_set_state_response(self.session.call(self.names.set_state, payload,
+                                                                   self.service_timeout))
+        finally:
+            self._requested_at = time.monotonic()
         if wait is not None:
             deadline = time.monotonic() + wait
             while self._sample is None or self._sample.state != code:

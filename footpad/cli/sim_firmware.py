@@ -4,6 +4,7 @@
     footpad sim firmware --side left --port socket://127.0.0.1:7001
     footpad sim firmware --generation 2 --side right --port pty   # 5_axis_platform, 921600 baud
     footpad sim firmware --config bench.toml --side right   # that side's spec
+    footpad sim firmware --port pty --link /tmp/fw --faults faults.toml   # play fw_* faults
 
 prints the ``stm32:`` URL to open (``footpad.open(url)`` in another
 process) and runs until Ctrl-C.
@@ -56,6 +57,10 @@ def register(app: typer.Typer) -> None:
         generation: int = typer.Option(1, "--generation", min=1, max=2, help="Firmware generation: 1 (the paper's, "
                                        "230400 baud) or 2 (5_axis_platform: five motors, services, parameters; "
                                        "921600 baud unless --baud is given; boots in emergency)."),
+        faults: Optional[Path] = typer.Option(None, "--faults", help="Play this fault script (TOML \\[\\[fault]] "
+                                              "tables, see footpad.sim.faults; fw_* kinds) against the firmware, "
+                                              "its clock starting when the firmware starts. Use --link with "
+                                              "fw_unplug on a pty (the replugged pty is a new device)."),
     ) -> None:
         """Serve a virtual STM32 firmware on a pty or TCP port until Ctrl-C."""
         from footpad.drivers.rosserial import gen1
@@ -82,6 +87,19 @@ def register(app: typer.Typer) -> None:
             raise typer.BadParameter("--stamp must be sync or monotonic")
         if not timer_scale > 0:
             raise typer.BadParameter("--timer-scale must be positive")
+        script = None
+        if faults is not None:
+            from footpad.errors import ConfigError
+            from footpad.sim.faults import FW_KINDS, FaultScript
+
+            script = FaultScript.load(faults)
+            other = sorted({f.kind for f in script.faults} - set(FW_KINDS))
+            if other:
+                raise ConfigError(f"{faults}: fault kind(s) {', '.join(other)} are not firmware faults; "
+                                  f"footpad sim firmware plays {', '.join(FW_KINDS)}")
+            if generation == 1 and any(f.kind == "fw_emergency" for f in script.faults):
+                raise ConfigError(f"{faults}: fw_emergency needs --generation 2 (the first-generation firmware "
+                                  "has no emergency state)")
         if not _port_ok(port):
             raise usage_error(f"must be 'pty' or 'socket://127.0.0.1:PORT' (PORT 0..65535, 0 = any free), "
                               f"got {port!r}", "--port")
@@ -122,10 +140,22 @@ def register(app: typer.Typer) -> None:
                 typer.echo(f"spec: {spec.name or spec.side} ({setup.platform(side).spec_source}) from {config}",
                            err=True)
             deadline = time.monotonic() + duration if duration > 0 else None
+            player = None
+            if script is not None:
+                from footpad.sim.faults import FaultPlayer
+
+                player = FaultPlayer(script, firmware=server).start()
+                typer.echo(f"playing {len(script.faults)} fault(s) from {faults}", err=True)
             try:
                 while deadline is None or time.monotonic() < deadline:
-                    time.sleep(0.1)
+                    time.sleep(0.1 if deadline is None else min(0.1, max(0.0, deadline - time.monotonic())))
             finally:
+                if player is not None:
+                    player.stop()
+                    for pf in player.played:
+                        typer.echo(f"fault {pf.fault.kind} at {pf.began - (player.t0 or 0.0):.3f} s"
+                                   + (f": {pf.error}" if pf.error else ""), err=True)
+                fw = server.firmware  # a fw_wrong_side fault may have flashed (and restored) another build
                 s = fw.stats
                 typer.echo(f"sent {s.telemetry} telemetry frames, {s.inputs} inputs received, "
                            f"{s.time_replies} time replies, state {fw.state_name}", err=True)

@@ -79,6 +79,13 @@ def _read_chunk(port: Any) -> bytes:
     return port.read(waiting if waiting > 0 else 1)
 
 
+def _close_quietly(port: Any) -> None:
+    try:
+        port.close()
+    except Exception:  # pragma: no cover - closing a dead port
+        pass
+
+
 class Port(Protocol):
     """What the session needs of a port (a ``serial.Serial`` fits)."""
 
@@ -115,6 +122,10 @@ class SessionStats:
     param_answers: int = 0  #: of them answered with values (the others empty: device defaults)
     service_calls: int = 0  #: service requests sent
     service_responses: int = 0  #: service responses received
+    output_drops: int = 0  #: output buffers discarded on a fault (:meth:`RosserialSession.drop_output`)
+    #: the device announced its topics unprompted while configured (more announcement bursts
+    #: than request-topics sent): it rebooted (a gen2 firmware announces at boot)
+    device_boots: int = 0
 
 
 @dataclass
@@ -162,6 +173,7 @@ class _Events:
     on_link_restored: Callable[[], None] | None = None
     on_idle: Callable[[float], None] | None = None
     on_error: Callable[[Exception], None] | None = None
+    on_device_boot: Callable[[], None] | None = None
 
 
 class RosserialSession:
@@ -256,6 +268,9 @@ class RosserialSession:
         self.announced: dict[str, TopicInfo] = {}
         #: every TopicInfo by (kind 0..3, name)
         self.announced_kinds: dict[tuple[int, str], TopicInfo] = {}
+        self._since_request: dict[tuple[int, str], TopicInfo] = {}
+        self._unanswered = 0  # request-topics frames sent and not answered by an announcement yet
+        self._frames_at_request = 0
 
     # ------------------------------------------------------------ topics
 
@@ -430,6 +445,7 @@ class RosserialSession:
     def write_frame(self, topic_id: int, data: bytes) -> None:
         """Send one frame; :class:`LinkError` when the port is down or fails."""
         frame = encode_frame(topic_id, data)
+        failure: Exception | None = None
         with self._write_lock:
             port = self._port
             if port is None:
@@ -437,9 +453,14 @@ class RosserialSession:
             try:
                 port.write(frame)
             except Exception as exc:
-                reason = f"write failed: {exc}"
-                self._drop_port(reason)
-                raise LinkError(f"{self.name}: {reason}") from exc
+                failure = exc
+        if failure is not None:
+            # outside the write lock: dropping the port reports the loss to the platform, which takes
+            # its own lock -- held by a user thread that may be waiting for this write lock (a
+            # deadlock the soak found when a starved firmware's pty filled up)
+            reason = f"write failed: {failure}"
+            self._drop_port(reason, port)
+            raise LinkError(f"{self.name}: {reason}") from failure
 
     def publish(self, topic_name: str, payload: bytes, *, force: bool = False) -> None:
         """Send ``payload`` on a negotiated topic (:class:`LinkError` if the
@@ -461,8 +482,40 @@ class RosserialSession:
         """Ask the device to (re-)announce its topics."""
         self._request_topics(self._clock())
 
+    def drop_output(self) -> bool:
+        """Discard what was written to the port but not sent yet (pyserial's
+        ``reset_output_buffer()``: the tty's output queue; on a USB CDC device
+        that stopped reading, the bytes still on the host).  For a fault path:
+        the next frame written is then the first the device can read.  Bytes
+        already handed to the device side (its receive buffer, a pty's
+        master, a TCP peer) cannot be recalled: hence the platforms write no
+        effort into a link whose telemetry is late.  True if the port has
+        such a buffer and it was reset."""
+        with self._write_lock:
+            port = self._port
+            reset = getattr(port, "reset_output_buffer", None) if port is not None else None
+            if reset is None:
+                return False
+            try:
+                reset()
+            except Exception as exc:  # a dead port: its close follows
+                log.debug("%s: reset_output_buffer failed: %s", self.name, exc)
+                return False
+            self.stats.output_drops += 1
+            return True
+
+    def foreign_announcements(self) -> dict[tuple[int, str], TopicInfo]:
+        """TopicInfo the device announced since the last request-topics for
+        names this host did not declare, by (kind, name) (e.g. the other
+        side's topics of a wrong-side firmware)."""
+        declared = {n for n in (*self._subs, *self._pubs, *self._services)}
+        return {k: v for k, v in self._since_request.items() if k[1] not in declared}
+
     def _request_topics(self, now: float) -> None:
         self._last_request = now
+        self._since_request = {}
+        self._unanswered += 1
+        self._frames_at_request = self.stats.frames
         if not self._configured:
             for e in self._entries():
                 e.seen = False
@@ -474,8 +527,12 @@ class RosserialSession:
 
     # ------------------------------------------------------------- reader
 
-    def _drop_port(self, reason: str) -> None:
+    def _drop_port(self, reason: str, failed: Any = None) -> None:
+        """Close the port and report the loss (never called with the write lock held).
+        ``failed``: the port that failed (nothing happens if another one replaced it meanwhile)."""
         with self._write_lock:
+            if failed is not None and self._port is not failed:
+                return
             port, self._port = self._port, None
             if port is None:
                 return
@@ -483,11 +540,17 @@ class RosserialSession:
         self._configured = False
         self.stats.link_losses += 1
         try:
-            port.close()
+            # nothing queued survives the link: and a tty's close would wait for it to drain
+            reset = getattr(port, "reset_output_buffer", None)
+            if reset is not None:
+                reset()
         except Exception:
             pass
         log.warning("%s: link lost: %s", self.name, reason)
         self._emit(self.events.on_link_lost, reason)
+        # closed off the caller's thread (a user loop or the reader): pyserial's socket:// close()
+        # sleeps 0.3 s ("give the server some time") and a tty's close may wait for its output
+        threading.Thread(target=_close_quietly, args=(port,), name=f"{self.name}-close", daemon=True).start()
 
     def _emit(self, cb: Callable[..., None] | None, *args: Any) -> None:
         if cb is None:
@@ -517,6 +580,7 @@ class RosserialSession:
                         break
                     self._port = new
                 self.decoder.reset()
+                self._unanswered = 0  # a new port: nothing is outstanding on it
                 self.stats.reconnects += 1
                 log.info("%s: port reopened, negotiating", self.name)
                 self._last_rx = self._clock()
@@ -622,7 +686,23 @@ class RosserialSession:
         with self._cond:
             self.announced[info.topic_name] = info
             self.announced_kinds[(kind, info.topic_name)] = info
+            # the newest announcement of a message type wins (a build flashed back replaces the foreign one)
+            self._since_request = {**{k: v for k, v in self._since_request.items()
+                                      if not (k[0] == kind and v.message_type == info.message_type)},
+                                   (kind, info.topic_name): info}
             self._cond.notify_all()
+        if kind == ID_PUBLISHER and info.message_type in {s.msg.type for s in self._subs.values()}:
+            # one announcement burst per request-topics (its publisher of our telemetry type, whatever
+            # its name): a burst nobody asked for while configured is a device that booted (a gen2
+            # firmware announces at boot; a stalled one answers its queued requests late, still asked)
+            if self._unanswered > 0 and self.stats.frames - self._frames_at_request > 50:
+                self._unanswered = 0  # telemetry flowed since: those requests were lost (e.g. at another baud)
+            if self._unanswered > 0:
+                self._unanswered -= 1
+            elif self._configured:
+                self.stats.device_boots += 1
+                log.info("%s: device announced %s unprompted: it rebooted", self.name, info.topic_name)
+                self._emit(self.events.on_device_boot)
         entry: Any
         if kind in (ID_SERVICE_RESPONSE, ID_SERVICE_REQUEST):
             entry = self._services.get(info.topic_name)

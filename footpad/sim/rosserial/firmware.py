@@ -193,6 +193,8 @@ class FirmwareStats:
     sync_losses: int = 0  #: drops to unconfigured after the sync timeout
     skipped_steps: int = 0  #: plant steps dropped because the host machine fell behind
     resets: int = 0
+    time_replies_lost: int = 0  #: time replies lost to an injected starvation (:meth:`starve_time`)
+    blocked_steps: int = 0  #: control steps the loop did not run (an injected stall)
 
 
 def _wrap32(n: int) -> int:
@@ -223,6 +225,8 @@ class VirtualFirmware:
         #: (device clock, old state, new state) per transition
         self.transitions: list[tuple[float, int, int]] = []
         self._lock = threading.RLock()
+        self._blocked_until = -math.inf  # an injected stall of the main loop (device clock)
+        self._starve_until = -math.inf  # time replies lost until then (device clock)
         c = self.config
         n10k = self.dt / 1e-4
         self._a_pos = 1.0 - (1.0 - c.position_alpha) ** n10k
@@ -274,6 +278,22 @@ class VirtualFirmware:
 
     def _t0_clock(self) -> float | None:
         return None if self._t0 is None else self._clock
+
+    # ------------------------------------------------------------ faults
+
+    def block_until(self, until: float) -> None:
+        """The main loop blocks until device clock ``until`` [s] (an injected
+        stall): no control update, no protocol timers; the plant keeps the
+        last set values.  (The server stops reading and writing meanwhile.)"""
+        with self._lock:
+            self._blocked_until = float(until)
+
+    def starve_time(self, seconds: float) -> None:
+        """Lose every time reply for the next ``seconds`` (0 ends it): after
+        the sync timeout the firmware drops to unconfigured, as the real one
+        does when its time requests go unanswered."""
+        with self._lock:
+            self._starve_until = (self._clock + seconds) if seconds > 0 else -math.inf
 
     # ------------------------------------------------------------ helpers
 
@@ -332,6 +352,9 @@ class VirtualFirmware:
             self._last_sync_time = now
             self._last_sync_receive = now
         elif topic == ID_TIME:
+            if now < self._starve_until:
+                self.stats.time_replies_lost += 1
+                return
             try:
                 secs, nsecs = TIME.unpack(data)
             except Exception:
@@ -424,9 +447,13 @@ class VirtualFirmware:
             for _ in range(max(0, n)):
                 self._steps += 1
                 self._clock = self._t0 + self._steps * self.dt
-                self._control(self._clock)
+                if self._clock < self._blocked_until:
+                    self.stats.blocked_steps += 1  # a blocked loop: the ESCONs hold their set values
+                else:
+                    self._control(self._clock)
                 self.plant.step()
-            self._protocol_timers(now)
+            if now >= self._blocked_until:
+                self._protocol_timers(now)
             return max(0, n)
 
     def _set_state(self, new: int, now: float) -> None:

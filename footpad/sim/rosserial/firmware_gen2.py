@@ -225,6 +225,7 @@ class VirtualFirmware2:
         self.sticky_fault = False
         self._lock = threading.RLock()
         self._t0: float | None = None
+        self._starve_until = -math.inf  # time replies lost until then (device clock)
         self._boot(None, announce=False)
 
     # ---------------------------------------------------------------- power
@@ -278,6 +279,19 @@ class VirtualFirmware2:
         with self._lock:
             self.stats.resets += 1
             self._boot(self._clock if self._t0 is not None else None, announce=True)
+
+    def block_until(self, until: float) -> None:
+        """The main loop blocks until device clock ``until`` [s] (an injected
+        stall): no control update, no protocol timers, no telemetry; the plant
+        keeps the last set values."""
+        with self._lock:
+            self._blocked_until = max(self._blocked_until, float(until)) if until > self._clock else float(until)
+
+    def starve_time(self, seconds: float) -> None:
+        """Lose every time reply for the next ``seconds`` (0 ends it): after
+        the sync timeout the firmware drops to unconfigured and EMERGENCY."""
+        with self._lock:
+            self._starve_until = (self._clock + seconds) if seconds > 0 else -math.inf
 
     def driver_fault(self) -> None:
         """An ESCON status pin's falling edge: EMERGENCY forced every step until a reset."""
@@ -399,6 +413,9 @@ class VirtualFirmware2:
                 self._connect(now)
             self._last_sync_time = self._last_sync_receive = now
         elif topic == ID_TIME:
+            if now < self._starve_until:
+                self.stats.time_replies_lost += 1
+                return
             try:
                 secs, nsecs = TIME.unpack(data)
             except Exception:
@@ -529,6 +546,8 @@ class VirtualFirmware2:
                 self._protocol_timers(self._clock)
                 if not self.blocked:
                     self._control(self._clock)
+                else:
+                    self.stats.blocked_steps += 1
                 self.plant.step()  # a blocked loop leaves the last set values on the ESCONs
             self._protocol_timers(now)
             return max(0, n)

@@ -20,12 +20,24 @@ On a pty the host's baud rate is visible (the pair shares its termios): when
 it differs from ``baud`` (``baud_check``, on by default) the line carries
 garbage both ways, as a real UART at the wrong rate would -- no byte the
 host receives is a frame start, and the firmware ignores what it receives.
+
+Fault hooks (played by :class:`footpad.sim.faults.FaultPlayer`, kinds
+``fw_*``): :meth:`FirmwareServer.stall` (the firmware's main loop blocks: it
+neither reads nor writes, the plant keeps the last set values),
+:meth:`~FirmwareServer.corrupt` and :meth:`~FirmwareServer.drop` (bytes /
+frames on the line, either direction), :meth:`~FirmwareServer.reset_firmware`,
+:meth:`~FirmwareServer.unplug` / :meth:`~FirmwareServer.replug`,
+:meth:`~FirmwareServer.swap_firmware` (another build flashed: a power cycle).
+:attr:`FirmwareServer.fault_log` records when each took effect
+(``time.monotonic()``, for detection latencies).
 """
 
 from __future__ import annotations
 
 import errno
+import math
 import os
+import random
 import select
 import socket
 import termios
@@ -91,6 +103,15 @@ class FirmwareServer:
         self.dropped_frames = 0  #: output frames the host did not take (buffer full / no client)
         #: True: the firmware "hangs" (keeps the port open, transmits nothing, ignores input)
         self.paused = False
+        #: (clock, what) when each injected fault took effect / ended (e.g. ``"stall"``, ``"stall end"``)
+        self.fault_log: list[tuple[float, str]] = []
+        self._stall_request: float | None = None
+        self._stalled_until = -math.inf
+        self._corrupt = _LineFault()
+        self._drop = _LineFault()
+        self._rng = random.Random(0x5EED)
+        self.corrupted_frames = 0  #: frames (to the host) / chunks (to the device) corrupted on purpose
+        self.lost_frames = 0  #: frames / chunks lost on purpose (``drop``)
         self._plug()
 
     # --------------------------------------------------------------- plugging
@@ -150,6 +171,7 @@ class FirmwareServer:
             self._unplug_fds()
             if reset:
                 self.firmware.reset()
+            self.fault_log.append((self._clock(), "unplug"))
         self._kick()
 
     def replug(self) -> None:
@@ -157,7 +179,74 @@ class FirmwareServer:
         with self._lock:
             if not self._plugged:
                 self._plug()
+                self.fault_log.append((self._clock(), "replug"))
         self._kick()
+
+    # ------------------------------------------------------------ faults
+
+    def stall(self, seconds: float) -> None:
+        """Block the firmware's main loop for ``seconds``: from its next
+        iteration (after it has read what the host had sent) it neither reads
+        nor writes nor runs its control law; the plant keeps the last set
+        values (the ESCONs hold their PWM).  Bytes the host writes meanwhile
+        wait in the channel and are read when it resumes."""
+        with self._lock:
+            self._stall_request = max(0.0, float(seconds))
+
+    @property
+    def stalled(self) -> bool:
+        """The firmware's loop is blocked by :meth:`stall` now."""
+        return self._clock() < self._stalled_until or self._stall_request is not None
+
+    def corrupt(self, seconds: float = 0.0, count: int = 0, mode: str = "flip", direction: int = 1) -> None:
+        """Corrupt the line for ``seconds`` and / or ``count`` frames: ``mode``
+        ``flip`` (1-3 bit flips per frame), ``truncate`` (the frame cut short)
+        or ``garbage`` (random bytes); ``direction`` 1 to the host, 2 to the
+        device (chunks the firmware reads), 3 both."""
+        if mode not in ("flip", "truncate", "garbage"):
+            raise ValueError(f"mode must be flip, truncate or garbage, got {mode!r}")
+        with self._lock:
+            self._corrupt = _LineFault(self._clock() + seconds if seconds > 0 else -math.inf, int(count),
+                                       int(direction), mode)
+            self.fault_log.append((self._clock(), "corrupt"))
+
+    def drop(self, count: int = 0, seconds: float = 0.0, direction: int = 1) -> None:
+        """Lose the next ``count`` frames and / or every frame for ``seconds``
+        (to the host: the line stays silent for their time; to the device:
+        what the firmware would read is lost)."""
+        with self._lock:
+            self._drop = _LineFault(self._clock() + seconds if seconds > 0 else -math.inf, int(count),
+                                    int(direction))
+            self.fault_log.append((self._clock(), "drop"))
+
+    def end_faults(self) -> None:
+        """End a running stall, corruption and loss at once."""
+        with self._lock:
+            self._stall_request = None
+            if self._stalled_until > self._clock():
+                self._stalled_until = self._clock()
+                unblock = getattr(self.firmware, "block_until", None)
+                if unblock is not None:
+                    unblock(self._clock())
+            self._corrupt = _LineFault()
+            self._drop = _LineFault()
+        self._kick()
+
+    def reset_firmware(self) -> None:
+        """MCU reset with the cable in (the host must re-handshake)."""
+        with self._lock:
+            self.firmware.reset()
+            self.fault_log.append((self._clock(), "reset"))
+
+    def swap_firmware(self, firmware: Any) -> None:
+        """Flash ``firmware`` (another build, e.g. the other side's): it boots
+        (reset) and runs from now on; output in flight is lost."""
+        with self._lock:
+            self.firmware = firmware
+            self._next_due = getattr(firmware, "next_due", None)
+            self._pending = b""
+            firmware.reset()
+            self.fault_log.append((self._clock(), f"flash {firmware.spec.side}"))
 
     @property
     def plugged(self) -> bool:
@@ -230,12 +319,19 @@ class FirmwareServer:
         return self._master >= 0 if self.kind == "pty" else self._client is not None
 
     def _run(self) -> None:
-        fw = self.firmware
         while not self._stop.is_set():
+            fw = self.firmware
             if self.paused:
                 self._stop.wait(0.005)
                 continue
             now = self._clock()
+            if now < self._stalled_until:
+                fw.advance_to(now)  # blocked loop: the plant runs on the held set values
+                self._stop.wait(min(0.002, self._stalled_until - now))
+                continue
+            if self._stalled_until > -math.inf:
+                self.fault_log.append((self._stalled_until, "stall end"))
+                self._stalled_until = -math.inf
             fw.advance_to(now)
             with self._lock:
                 timeout = 0.005
@@ -262,8 +358,43 @@ class FirmwareServer:
                     else:
                         data = self._read(fd)
                         if data and not self._wrong_baud():
-                            fw.receive(data, now)
+                            data = self._line_in(data, now)
+                            if data:
+                                fw.receive(data, now)
+                if self._stall_request is not None:
+                    # the loop has read its input; now it blocks (before its next publish)
+                    self._stalled_until = now + self._stall_request
+                    self._stall_request = None
+                    block = getattr(fw, "block_until", None)
+                    if block is not None:
+                        block(self._stalled_until)
+                    self.fault_log.append((now, "stall"))
+                    continue
                 self._transmit(now)
+
+    def _line_in(self, data: bytes, now: float) -> bytes:
+        """Bytes from the host as the firmware receives them (injected loss / corruption)."""
+        if self._drop.active(now, 2):
+            self._drop.used()
+            self.lost_frames += 1
+            return b""
+        if self._corrupt.active(now, 2):
+            self._corrupt.used()
+            self.corrupted_frames += 1
+            return _mangle(data, self._corrupt.mode, self._rng)
+        return data
+
+    def _line_out(self, frame: bytes, now: float) -> bytes:
+        """A frame as it goes on the line to the host (b"": lost)."""
+        if self._drop.active(now, 1):
+            self._drop.used()
+            self.lost_frames += 1
+            return b""
+        if self._corrupt.active(now, 1):
+            self._corrupt.used()
+            self.corrupted_frames += 1
+            return _mangle(frame, self._corrupt.mode, self._rng)
+        return frame
 
     def _accept(self) -> None:
         assert self._listener is not None
@@ -346,7 +477,11 @@ class FirmwareServer:
                 if frame is None:
                     self._tx_free_at = now
                     return
-                self._pending = frame
+                sent = self._line_out(frame, now)
+                if not sent:  # lost on the line: silence for its time
+                    self._tx_free_at += len(frame) * self.byte_time
+                    continue
+                self._pending = sent
             n = self._write(self._pending)
             if n <= 0:
                 # host not reading (buffer full): the UART keeps shifting bits out; the frame is lost
@@ -358,6 +493,36 @@ class FirmwareServer:
             self._pending = self._pending[n:]
             if self._pending:
                 return
+
+
+class _LineFault:
+    """An injected line fault: active until ``until`` (clock) and / or for ``count`` more frames, in ``direction``."""
+
+    __slots__ = ("until", "count", "direction", "mode")
+
+    def __init__(self, until: float = -math.inf, count: int = 0, direction: int = 0, mode: str = "flip") -> None:
+        self.until, self.count, self.direction, self.mode = until, count, direction, mode
+
+    def active(self, now: float, direction: int) -> bool:
+        return bool(self.direction & direction) and (now < self.until or self.count > 0)
+
+    def used(self) -> None:
+        if self.count > 0:
+            self.count -= 1
+
+
+def _mangle(data: bytes, mode: str, rng: random.Random) -> bytes:
+    """``data`` with 1-3 bit flips (``flip``), cut short (``truncate``) or replaced by random bytes (``garbage``)."""
+    if not data:
+        return data
+    if mode == "truncate":
+        return data[:rng.randrange(0, len(data))] if len(data) > 1 else b""
+    if mode == "garbage":
+        return bytes(rng.randrange(256) for _ in data)
+    out = bytearray(data)
+    for _ in range(rng.randint(1, 3)):
+        out[rng.randrange(len(out))] ^= 1 << rng.randrange(8)
+    return bytes(out)
 
 
 def serve_firmware(firmware: VirtualFirmware, port: str = "pty", **options: Any) -> FirmwareServer:
