@@ -5,6 +5,7 @@ fuzz/targets.py's contract) or made a driver misbehave; each is fixed in the dec
 
 from __future__ import annotations
 
+import re
 import struct
 import sys
 from pathlib import Path
@@ -16,7 +17,7 @@ from footpad.drivers.netft.atical import parse_cal
 from footpad.drivers.netft.calinfo import CalInfo, parse_netftapi2_xml
 from footpad.drivers.netft.client import RESYNC_AFTER, RESYNC_RECORDS, NetFT
 from footpad.drivers.netft.rdt import RdtRecord, encode_records
-from footpad.errors import CalFileError, ConfigError, FootpadError, ProtocolError, SpecError, URLError
+from footpad.errors import CalFileError, CommandError, ConfigError, FootpadError, ProtocolError, SpecError, URLError
 from footpad.model.spec import load_spec
 from footpad.tools.setup_file import load_setup
 
@@ -67,6 +68,39 @@ def test_lab_file_values_of_the_wrong_kind(tmp_path, text):
     lab.write_text('spec = "right"\n' + text)
     with pytest.raises(FootpadError):  # URLError / CommandError naming the key, never a TypeError
         DirectConfig.from_toml(lab)
+
+
+# fuzz target lab_toml (2026-12-22): an [escon] value of the wrong kind (a dotted key makes a table,
+# a quoted number a string, true a bool) raised TypeError from the ESCON maps' range checks, or (the
+# monitor range) was accepted and failed at the first status read
+@pytest.mark.parametrize("line, msg", [
+    ("monitor_volts_range.7 = 0", "ESCON monitor volts_range must be a number, got {'7': 0}"),
+    ('voltage_range = "10"', "ESCON voltage_range must be a number, got '10'"),
+    ("duty_min = []", "ESCON duty_min must be a number, got []"),
+    ("peak = true", "current limits: peak must be a number, got True"),
+])
+def test_lab_file_escon_values_of_the_wrong_kind(tmp_path, line, msg):
+    lab = tmp_path / "lab.toml"
+    lab.write_text('spec = "right"\n[escon]\n' + line + "\n")
+    cfg = DirectConfig.from_toml(lab)
+    joints = list(cfg.channels.amplifier_joints())
+    assert joints
+    for j in joints:
+        with pytest.raises(CommandError, match="^" + re.escape(msg) + "$"):
+            cfg.escon_config(j)
+
+
+# fuzz target setup_toml (2026-12-22): spec = "~user/..." for a user that does not exist raised
+# RuntimeError ("Could not determine home directory") from Path.expanduser in tools/setup_file.py.
+# The fix belongs there (not a file of this test's author): until it lands this test is a strict
+# xfail on exactly that RuntimeError; the fix turns it into a pass, and its marker goes with the fix.
+@pytest.mark.xfail(strict=True, raises=RuntimeError,
+                   reason="footpad/tools/setup_file.py does not catch Path.expanduser's RuntimeError yet")
+def test_setup_file_spec_path_of_an_unknown_user_is_a_config_error(tmp_path):
+    setup = tmp_path / "setup.toml"
+    setup.write_text('[left]\nurl = "sim://left"\nspec = "~nosuchuser-footpad/spec.toml"\n')
+    with pytest.raises(ConfigError, match="left.spec"):
+        load_setup(setup)
 
 
 # fault injection (netft_flood, soak run): one stray datagram with a far-ahead ft_sequence made every

@@ -1,5 +1,6 @@
 """Tests that kill mutants of footpad.drivers.rosserial.framing which the
-fuzz tests let through (see docs/testing.md, "Mutation testing").
+fuzz tests let through, and of the ros1 message codec (ros1.py) which the
+message tests let through (see docs/testing.md, "Mutation testing").
 
 The decoder's counters obey a conservation law that needs no model of the
 decoder: every byte fed is in a delivered frame, counted as dropped, or
@@ -7,12 +8,16 @@ still buffered.  The other expectations are hand-written bytes."""
 
 from __future__ import annotations
 
+import hashlib
 import random
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from footpad.drivers.rosserial.framing import FrameDecoder, encode_frame
+from footpad.drivers.rosserial.ros1 import REQUEST_PARAM, ServiceDef
+from footpad.errors import ProtocolError
 
 H = bytes.fromhex
 T256 = H("FF FE 01 00 FE 00 01 05 F9")  # topic 0x0100, one byte 0x05 (see test_rosserial_wire.py)
@@ -167,3 +172,34 @@ def test_a_timeout_right_before_a_new_frame_start_restarts_the_clock():
     d.feed(H("FF"), now=0.0)
     assert d.feed(T256[:3], now=1.0) == [] and d.stats.timeouts == 1
     assert [f.topic for f in d.feed(T256[3:], now=1.01)] == [0x0100]
+
+
+# ------------------------------------------------ ros1 message codec (mutants of ros1.py)
+
+
+def test_a_service_definition_parsed_at_run_time():
+    # ServiceDef.parse of the module-level services runs at import, where mutation testing cannot see it
+    srv = ServiceDef.parse("pkg/Srv", "int8 a\nuint8[] b", "bool ok")
+    assert (srv.type, srv.request.type, srv.response.type) == ("pkg/Srv", "pkg/Srv", "pkg/Srv")
+    assert srv.request.md5 == hashlib.md5(b"int8 a\nuint8[] b").hexdigest()
+    assert srv.response.md5 == hashlib.md5(b"bool ok").hexdigest()
+    assert srv.md5 == hashlib.md5(b"int8 a\nuint8[] bbool ok").hexdigest()  # genmsg: no separator
+    assert srv.request.encode({"a": -1, "b": [1, 2]}) == H("FF 02000000 01 02")
+    assert srv.response.decode(H("01")) == {"ok": True}
+
+
+def test_a_string_array_after_other_arrays_by_hand():
+    # RequestParam response: int32[] ints = [1], float32[] floats = [], string[] strings = ["ab", ""]
+    data = H("01000000 01000000" "00000000" "02000000 02000000 6162 00000000")
+    assert REQUEST_PARAM.response.decode(data) == {"ints": [1], "floats": [], "strings": ["ab", ""]}
+    assert REQUEST_PARAM.response.encode({"ints": [1], "floats": [], "strings": ["ab", ""]}) == data
+
+
+def test_the_empty_param_response_decodes():
+    # the answer that makes the firmware take its default: three empty arrays, the last one ending the payload
+    assert REQUEST_PARAM.response.decode(bytes(12)) == {"ints": [], "floats": [], "strings": []}
+
+
+def test_a_string_count_that_overruns_names_the_field():
+    with pytest.raises(ProtocolError, match=r"^rosserial_msgs/RequestParam\.strings: 2 strings overrun the payload$"):
+        REQUEST_PARAM.response.decode(H("00000000 00000000 02000000 00"))

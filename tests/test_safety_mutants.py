@@ -113,6 +113,15 @@ def test_walls_off_or_zero_margin_pass_the_request():
     assert _one(1, HI[1], 0.0, 12.0, no_d2).effort[1] == pytest.approx(12.0)
 
 
+def test_zero_margin_means_no_wall_even_past_the_hard_stop():
+    # a zero margin switches that joint's wall off: no fade, no spring, and no division by the margin,
+    # even where the joint is already past its stop (a homing offset, a sensor glitch)
+    no_d2 = WALL_ONLY.replace(wall_margin=(0.015, 0.0, 0.0873, 0.0, 0.0))
+    for x, req in ((HI[1] + 0.005, 12.0), (LO[1] - 0.005, -12.0)):
+        d = _one(1, x, 0.0, req, no_d2)
+        assert d.effort[1] == pytest.approx(req) and "wall:d2" not in d.limits
+
+
 @settings(max_examples=200, deadline=None)
 @given(st.sampled_from([0, 1, 2]), st.floats(0.0, 1.0), st.floats(-1.0, 1.0), st.floats(-1.0, 1.0),
        st.booleans())
@@ -480,3 +489,109 @@ def test_a_small_thermal_budget_still_allows_peak():
                             peak_duration=1.0)
     d = Supervisor(SPEC, cfg).update(0.0, _state(), [20.0, 0, 0, 0, 0])
     assert d.effort[0] == pytest.approx(10.01) and d.limits == ("peak:d1",)
+
+
+# ------------------------------------------- check(): the per-sample half of a decision
+
+
+def _check(sup, t, st):
+    return sup.check(t, st.mode, st.seq, st.q.tolist(), st.dq.tolist(), [bool(h) for h in st.homed])
+
+
+def test_check_latches_the_watchdog_one_period_after_the_last_command_and_is_no_command():
+    sup = Supervisor(SPEC, SafetyConfig(ramp_time=0.0, watchdog_period=0.125, stale_period=None))
+    sup.update(0.0, _state(), [1.0, 0, 0, 0, 0])
+    assert _check(sup, 0.124, _state(seq=1)) == ()
+    (f,) = _check(sup, 0.125, _state(seq=2))  # the check at 0.124 did not feed the watchdog
+    assert f.code is FaultCode.WATCHDOG and f.t == 0.125 and f.latched
+    assert "no command for 0.125 s (watchdog period 0.125 s)" in f.cause
+    assert _check(sup, 0.125, _state(seq=2)) == ()  # idempotent: latched once
+    d = sup.tick(0.125, _state(seq=2))  # the decision on the same sample repeats the checks
+    assert [g.code for g in d.faults] == [FaultCode.WATCHDOG] and d.blocked and np.all(d.effort == 0.0)
+
+
+def test_check_latches_stale_telemetry_and_sensor_faults():
+    sup = Supervisor(SPEC, SafetyConfig(ramp_time=0.0, watchdog_period=None, stale_period=0.25))
+    sup.update(0.0, _state(seq=3), [1.0, 0, 0, 0, 0])
+    assert _check(sup, 0.2, _state(seq=3)) == ()
+    (f,) = _check(sup, 0.25, _state(seq=3))
+    assert f.code is FaultCode.STALE_TELEMETRY and f.t == 0.25
+    q = np.zeros(5)
+    q[1] = math.nan
+    (f,) = _check(Supervisor(SPEC, WALL_ONLY), 0.0, _state(q=q))
+    assert f.code is FaultCode.SENSOR and f.cause == "joint state contains NaN or inf"
+
+
+def test_check_outside_an_effort_mode_latches_nothing():
+    q = np.zeros(5)
+    q[0] = math.nan
+    sup = Supervisor(SPEC, SafetyConfig(ramp_time=0.0, watchdog_period=0.125, stale_period=0.25))
+    assert _check(sup, 0.0, _state(q=q, mode=Mode.IDLE)) == ()
+    assert _check(sup, 10.0, _state(q=q, mode=Mode.IDLE)) == ()
+    assert sup.tick(10.0, _state(mode=Mode.IDLE)).faults == ()
+
+
+def test_check_advances_the_clock_and_charges_the_thermal_budget():
+    cfg = SafetyConfig(ramp_time=0.0, watchdog_period=None, stale_period=None, walls=False, peak_duration=1.0)
+    sup = Supervisor(SPEC, cfg)
+    sup.update(0.0, _state(), [0.0, 45.3, 0.0, 0, 0])
+    assert _check(sup, 0.25, _state(seq=1)) == ()
+    assert sup.thermal[1] == pytest.approx(0.25)  # 0.25 s held at peak: a quarter of the budget
+    assert _check(sup, 0.1, _state(seq=2)) == ()  # backwards: no time, nothing charged
+    assert sup.thermal[1] == pytest.approx(0.25)
+    d = sup.tick(0.5, _state(seq=3))
+    assert sup.thermal[1] == pytest.approx(0.5) and d.t == 0.5
+    assert d.effort[1] == pytest.approx(45.3)  # half the budget: still peak (taper over the last 10 %)
+
+
+# ------------------------------------------- a new supervisor, a disable, reported faults
+
+
+def test_a_new_supervisor_holds_nothing():
+    sup = Supervisor(SPEC)
+    assert sup.spec is SPEC and sup.config == SafetyConfig() and sup.last is None
+    d = sup.tick(0.0, _state(mode=Mode.IDLE))  # nobody asked for anything: nothing is "disabled"
+    assert d.limits == () and np.all(d.requested == 0.0) and np.all(d.effort == 0.0)
+    assert d.braking is False and d.ramp == 1.0 and not d.blocked
+
+
+def test_a_disable_forgets_the_request():
+    sup = Supervisor(SPEC, WALL_ONLY)
+    assert sup.update(0.0, _state(), [10.0, 0, 0, 0, 0]).effort[0] == pytest.approx(10.0)
+    d = sup.tick(0.01, _state(mode=Mode.IDLE, seq=1))
+    assert np.all(d.effort == 0.0) and d.limits == ("disabled",) and d.ramp == 1.0 and d.braking is False
+    # enabled again and only ticked: the 10 N from before the disable must not come back
+    d = sup.tick(0.02, _state(seq=2))
+    assert np.all(d.effort == 0.0) and np.all(d.requested == 0.0) and d.limits == ()
+
+
+def test_reported_latched_faults_are_mirrored_per_code_and_axis():
+    sup = Supervisor(SPEC, WALL_ONLY)
+    link = Fault(FaultCode.LINK_LOSS, "link lost", 0.0)
+    device = Fault(FaultCode.DEVICE, "amplifier fault", 0.0)  # same axis (None), another code
+    d = sup.update(0.0, _state(faults=(link, device)), [1.0, 0, 0, 0, 0])
+    assert d.faults == (link, device) and np.all(d.effort == 0.0) and d.ramp == 1.0
+    v0 = Fault(FaultCode.VELOCITY, "d1 too fast", 0.0, axis=0)
+    v1 = Fault(FaultCode.VELOCITY, "d2 too fast", 0.0, axis=1)  # same code, another axis
+    d = Supervisor(SPEC, WALL_ONLY).update(0.0, _state(faults=(v0, v1)), [1.0, 0, 0, 0, 0])
+    assert d.faults == (v0, v1)
+
+
+def test_the_ramp_starts_at_the_first_decision_whatever_the_clock_reads():
+    # platform clocks are monotonic, not zero at open: the first decision in an effort mode is the entry
+    sup = Supervisor(SPEC, SafetyConfig(ramp_time=0.5, watchdog_period=None, stale_period=None, walls=False))
+    d = sup.update(100.0, _state(), [10.0, 0, 0, 0, 0])
+    assert d.effort[0] == 0.0 and d.ramp == 0.0 and "ramp" in d.limits
+    d = sup.update(100.25, _state(seq=1), [10.0, 0, 0, 0, 0])
+    assert d.effort[0] == pytest.approx(5.0) and d.ramp == pytest.approx(0.5)
+    assert sup.last is d
+
+
+def test_a_disable_forgets_the_request_when_a_check_sees_the_re_enable_first():
+    # the platform reports a sample's faults (check) before the decision on it: the check is the entry
+    sup = Supervisor(SPEC, WALL_ONLY)
+    sup.update(0.0, _state(), [10.0, 0, 0, 0, 0])
+    sup.tick(0.01, _state(mode=Mode.IDLE, seq=1))
+    assert _check(sup, 0.02, _state(seq=2)) == ()
+    d = sup.tick(0.02, _state(seq=2))
+    assert np.all(d.effort == 0.0) and np.all(d.requested == 0.0)

@@ -42,23 +42,28 @@ ROOT = Path(__file__).resolve().parents[1]
 MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "safety.supervisor": ("footpad/safety/supervisor.py",
                           ("tests/test_safety_core.py", "tests/test_safety_mutants.py", "tests/test_safety_errors.py")),
-    # only the test file that builds no SafetyConfig at import: mutmut's forced-fail check would stop collection
-    "safety.config": ("footpad/safety/config.py", ("tests/test_safety_errors.py",)),
+    # test files that build no SafetyConfig at import (run with --noconftest: see NO_CONFTEST)
+    "safety.config": ("footpad/safety/config.py", ("tests/test_safety_errors.py", "tests/test_safety_config_mutants.py")),
     "platform": ("footpad/platform.py",
                  ("tests/test_platform_base.py", "tests/test_write_path.py", "tests/test_platform_mutants.py")),
     "rosserial.framing": ("footpad/drivers/rosserial/framing.py",
                           ("tests/test_rosserial_framing.py", "tests/test_rosserial_wire.py", "tests/test_rosserial_mutants.py")),
     "rosserial.ros1": ("footpad/drivers/rosserial/ros1.py",
                        ("tests/test_gen1_messages.py", "tests/test_rosserial_wire.py", "tests/test_rosserial_framing.py",
-                        "tests/test_gen2_messages.py")),
+                        "tests/test_gen2_messages.py", "tests/test_rosserial_mutants.py")),
     "rosserial.gen1": ("footpad/drivers/rosserial/gen1.py",
                        ("tests/test_gen1_messages.py", "tests/test_rosserial_wire.py")),
-    "rosserial.gen2": ("footpad/drivers/rosserial/gen2.py", ("tests/test_gen2*.py",)),
+    "rosserial.gen2": ("footpad/drivers/rosserial/gen2.py", ("tests/test_gen2*.py", "tests/test_rosserial_services.py")),
     "netft.rdt": ("footpad/drivers/netft/rdt.py", ("tests/test_netft_fuzz.py", "tests/test_netft_errors.py")),
     "netft.calinfo": ("footpad/drivers/netft/calinfo.py", ("tests/test_netft_fuzz.py", "tests/test_netft_errors.py")),
-    "escon": ("footpad/drivers/escon.py", ("tests/test_escon.py", "tests/test_escon_errors.py")),
-    "ls7366": ("footpad/drivers/ls7366.py", ("tests/test_ls7366.py", "tests/test_ls7366_errors.py")),
+    "escon": ("footpad/drivers/escon.py", ("tests/test_escon.py", "tests/test_escon_mutants.py")),
+    "ls7366": ("footpad/drivers/ls7366.py", ("tests/test_ls7366.py", "tests/test_ls7366_mutants.py")),
 }
+
+#: modules run with ``--noconftest``: tests/conftest.py builds a SafetyConfig at import, which
+#: mutmut's forced-fail check turns into a collection error (FOOTPAD_CHECK_CACHES=1 is set in the
+#: environment instead, as conftest.py would)
+NO_CONFTEST = frozenset({"safety.config"})
 
 STATUS_ORDER = ("killed", "survived", "timeout", "suspicious", "no tests", "segfault", "not checked",
                 "caught by type check", "skipped")
@@ -74,15 +79,16 @@ def _test_files(patterns: tuple[str, ...]) -> list[str]:
     return out
 
 
-def _mutmut_section(source: str, tests: list[str], timeout: float) -> str:
+def _mutmut_section(source: str, tests: list[str], timeout: float, noconftest: bool = False) -> str:
     def arr(xs: list[str]) -> str:
         return "[" + ", ".join(f'"{x}"' for x in xs) + "]"
 
+    args = PYTEST_ARGS + (["--noconftest"] if noconftest else [])
     return (
         "\n[tool.mutmut]\n"
         f"source_paths = {arr([source])}\n"
         f"also_copy = {arr(['footpad/'])}\n"
-        f"pytest_add_cli_args = {arr(PYTEST_ARGS)}\n"
+        f"pytest_add_cli_args = {arr(args)}\n"
         f"pytest_add_cli_args_test_selection = {arr(tests)}\n"
         "timeout_multiplier = 1.0\n"
         f"timeout_constant = {float(timeout)}\n"
@@ -102,7 +108,7 @@ def _strip_mutmut_section(text: str) -> str:
     return "".join(out)
 
 
-def _prepare(work: Path, source: str, tests: list[str], timeout: float) -> None:
+def _prepare(work: Path, source: str, tests: list[str], timeout: float, noconftest: bool = False) -> None:
     if work.exists():
         shutil.rmtree(work)
     work.mkdir(parents=True)
@@ -110,12 +116,12 @@ def _prepare(work: Path, source: str, tests: list[str], timeout: float) -> None:
     shutil.copytree(ROOT / "footpad", work / "footpad", ignore=ignore)
     shutil.copytree(ROOT / "tests", work / "tests", ignore=ignore)
     text = _strip_mutmut_section((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
-    (work / "pyproject.toml").write_text(text + _mutmut_section(source, tests, timeout), encoding="utf-8")
+    (work / "pyproject.toml").write_text(text + _mutmut_section(source, tests, timeout, noconftest), encoding="utf-8")
 
 
 def _mutmut(work: Path, *args: str, timeout: float | None = None) -> tuple[int | None, str]:
     """Run ``mutmut ARGS`` in ``work``; on ``timeout`` [s] interrupt it (it saves each result as it goes)."""
-    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1", MPLBACKEND="Agg")
+    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1", MPLBACKEND="Agg", FOOTPAD_CHECK_CACHES="1")
     env.pop("PYTHONPATH", None)
     exe = shutil.which("mutmut", path=str(Path(sys.executable).parent)) or shutil.which("mutmut")
     if exe is None:
@@ -157,7 +163,11 @@ def run_module(name: str, seconds: float, timeout: float, workdir: Path, resume:
         return {}
     work = workdir / name
     if not (resume and (work / "mutants").is_dir()):
-        _prepare(work, source, tests, timeout)
+        _prepare(work, source, tests, timeout, name in NO_CONFTEST)
+    else:  # keep the copy and its results; a new --timeout makes mutmut re-run only the timed-out mutants
+        text = _strip_mutmut_section((work / "pyproject.toml").read_text(encoding="utf-8"))
+        section = _mutmut_section(source, tests, timeout, name in NO_CONFTEST)
+        (work / "pyproject.toml").write_text(text + section, encoding="utf-8")
     t0 = time.monotonic()
     code, out = _mutmut(work, "run", "--max-children", "1", timeout=seconds)
     elapsed = time.monotonic() - t0
@@ -169,6 +179,9 @@ def run_module(name: str, seconds: float, timeout: float, workdir: Path, resume:
         print(out[-3000:])
         print(f"   mutmut failed (exit {code}); log: {work / 'mutmut-run.log'}\n", flush=True)
         return res
+    if code not in (0, None):
+        print(f"   mutmut stopped with exit {code} (the counts below are incomplete); log: {work / 'mutmut-run.log'}",
+              flush=True)
     summary = ", ".join(f"{counts[s]} {s}" for s in STATUS_ORDER if counts[s])
     print(f"   {len(res)} mutants in {elapsed:.0f} s: {summary or 'none'}{bounded}", flush=True)
     for key, status in sorted(res.items()):
@@ -191,7 +204,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="per-mutant time allowance added to the tests' own duration [s] (default 10)")
     ap.add_argument("--workdir", type=Path, default=Path(tempfile.gettempdir()) / "footpad-mutation",
                     help="scratch directory (default $TMPDIR/footpad-mutation)")
-    ap.add_argument("--resume", action="store_true", help="keep the previous scratch copy and its results")
+    ap.add_argument("--resume", action="store_true",
+                    help="keep the previous scratch copy and its results (with a new --timeout: re-run the timeouts)")
     ap.add_argument("--no-diff", action="store_true", help="list surviving mutants without their diffs")
     ap.add_argument("--list", action="store_true", help="print the modules and their tests, run nothing")
     args = ap.parse_args(argv)

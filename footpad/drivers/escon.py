@@ -26,6 +26,15 @@ from footpad.errors import CommandError, DeviceError
 from footpad.drivers.io.base import IOModule
 
 
+def _numbers(obj: Any, prefix: str) -> None:
+    """:class:`CommandError` naming the first field of dataclass ``obj`` that is not an
+    int or float (a bool, a string or a TOML table in a setup file)."""
+    for f in fields(obj):
+        v = getattr(obj, f.name)
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise CommandError(f"{prefix}{f.name} must be a number, got {v!r}")
+
+
 def _finite(value: float, what: str) -> float:
     v = float(value)
     if not math.isfinite(v):
@@ -47,8 +56,9 @@ class SetValueMap:
     voltage_range: float = 10.0  #: [V] at +-I
 
     def __post_init__(self) -> None:
-        if not self.current_range > 0:
-            raise CommandError(f"ESCON current_range must be > 0 A, got {self.current_range}")
+        _numbers(self, "ESCON ")
+        if not (math.isfinite(self.current_range) and self.current_range > 0):
+            raise CommandError(f"ESCON current_range must be a finite number > 0 A, got {self.current_range}")
         if not 0.0 <= self.duty_min < self.duty_max <= 1.0:
             raise CommandError(f"ESCON duty range must satisfy 0 <= duty_min < duty_max <= 1, got {self.duty_min}..{self.duty_max}")
         if not 0 < self.voltage_range <= 10.0:
@@ -91,6 +101,13 @@ class MonitorMap:
     current_range: float = 5.0  #: [A]
     volts_range: float = 4.0  #: [V] (the ESCON's analog outputs span -4..+4 V)
 
+    def __post_init__(self) -> None:
+        _numbers(self, "ESCON monitor ")
+        if not (math.isfinite(self.current_range) and self.current_range > 0):
+            raise CommandError(f"ESCON monitor current_range must be a finite number > 0 A, got {self.current_range}")
+        if not 0 < self.volts_range <= 4.0:
+            raise CommandError(f"ESCON monitor volts_range must be in (0, 4] V, got {self.volts_range}")
+
     def volts_to_current(self, volts: float) -> float:
         """Monitor voltage [V] -> actual current [A]."""
         return float(volts) / self.volts_range * self.current_range
@@ -111,10 +128,11 @@ class CurrentLimits:
     peak_duration: float = 20.0
 
     def __post_init__(self) -> None:
-        if not 0 < self.continuous <= self.peak:
-            raise CommandError(f"current limits need 0 < continuous <= peak, got {self.continuous} / {self.peak} A")
-        if not self.peak_duration >= 0:
-            raise CommandError(f"peak_duration must be >= 0 s, got {self.peak_duration}")
+        _numbers(self, "current limits: ")
+        if not (0 < self.continuous <= self.peak and math.isfinite(self.peak)):
+            raise CommandError(f"current limits need 0 < continuous <= peak (finite), got {self.continuous} / {self.peak} A")
+        if not (math.isfinite(self.peak_duration) and self.peak_duration >= 0):
+            raise CommandError(f"peak_duration must be a finite number >= 0 s, got {self.peak_duration}")
 
 
 class CurrentLimiter:
@@ -133,8 +151,10 @@ class CurrentLimiter:
 
     def limit(self, current: float, dt: float) -> tuple[float, bool]:
         """``(applied, limited)`` for a command held for ``dt`` seconds
-        (:class:`CommandError` for a non-finite ``current``)."""
+        (:class:`CommandError` for a non-finite ``current`` or ``dt``; a
+        negative ``dt`` counts as 0)."""
         current = _finite(current, "current")
+        dt = _finite(dt, "dt")
         lim = self.limits.continuous if self.exhausted else self.limits.peak
         applied = max(-lim, min(lim, current))
         self.used = max(0.0, self.used + (applied**2 - self.limits.continuous**2) * max(dt, 0.0))
@@ -249,12 +269,14 @@ class EsconChannel:
 
     def limit(self, current: float, dt: float = 0.0) -> float:
         """The current that will be applied for ``current`` [A] held ``dt`` s:
-        limits (I^2 t), set-value range, 0 when disabled."""
+        set-value range, limits (I^2 t), 0 when disabled.  The I^2 t budget
+        is charged with the current actually applied (after the set-value
+        range), not with the request."""
         i = _finite(current, "current")
         if not self._enabled:
             i = 0.0
-        i, _ = self.limiter.limit(i, dt)
-        return self.config.mapping.clamp(i)
+        i, _ = self.limiter.limit(self.config.mapping.clamp(i), dt)
+        return i
 
     def set_value_output(self, current: float) -> tuple[str, int, float]:
         """``(kind, channel, value)`` to write for an already limited current:

@@ -18,6 +18,17 @@ Vec5 = tuple[float, float, float, float, float]
 
 _DEG = math.pi / 180.0
 
+#: the per-joint fields of :class:`SafetyConfig`, and whether ``None`` ("from the spec") is allowed
+_PER_JOINT: dict[str, bool] = {
+    "continuous": True, "peak": True, "wall_margin": False, "wall_stiffness": False, "wall_damping": False,
+    "velocity_threshold": True, "brake_damping": False, "brake_release_speed": False,
+}
+
+
+def _is_number(v: Any) -> bool:
+    """An int or float (a bool is not a number here: ``true`` in a TOML file is a mistake)."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
 
 @dataclass(frozen=True)
 class SafetyConfig:
@@ -48,26 +59,32 @@ class SafetyConfig:
     homing_effort_factor: float = 1.5  #: effort bound while HOMING = factor x spec.homing.seek_effort
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, list):
-                object.__setattr__(self, f.name, tuple(float(v) for v in value))
-                value = getattr(self, f.name)
-            if isinstance(value, tuple):
-                if len(value) != N_JOINTS:
-                    raise SpecError(f"safety.{f.name}: expected {N_JOINTS} values (d1, d2, theta, phi, psi), got {len(value)}")
-                for i, v in enumerate(value):
-                    if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                        raise SpecError(f"safety.{f.name}[{i}] ({JOINT_NAMES[i]}): must be a finite number >= 0, got {v!r}")
+        for name, optional in _PER_JOINT.items():
+            value = getattr(self, name)
+            if value is None and optional:
+                continue
+            if hasattr(value, "tolist"):  # a numpy array
+                value = value.tolist()
+            if not isinstance(value, (list, tuple)):
+                raise SpecError(f"safety.{name}: expected {N_JOINTS} values (d1, d2, theta, phi, psi), got {value!r}")
+            if len(value) != N_JOINTS:
+                raise SpecError(f"safety.{name}: expected {N_JOINTS} values (d1, d2, theta, phi, psi), got {len(value)}")
+            for i, v in enumerate(value):
+                if not (_is_number(v) and math.isfinite(v) and v >= 0):
+                    raise SpecError(f"safety.{name}[{i}] ({JOINT_NAMES[i]}): must be a finite number >= 0, got {v!r}")
+            object.__setattr__(self, name, tuple(float(v) for v in value))
+        if not isinstance(self.walls, bool):
+            raise SpecError(f"safety.walls: must be true or false, got {self.walls!r}")
         for name in ("peak_duration", "watchdog_period", "stale_period"):
             v = getattr(self, name)
-            if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            if v is not None and not (_is_number(v) and math.isfinite(v) and v > 0):
                 raise SpecError(f"safety.{name}: must be a positive number of seconds or None, got {v!r}")
-        if not 0.0 < self.thermal_taper <= 1.0:
+        if not (_is_number(self.thermal_taper) and 0.0 < self.thermal_taper <= 1.0):
             raise SpecError(f"safety.thermal_taper: must be within (0, 1], got {self.thermal_taper!r}")
-        if not (math.isfinite(self.ramp_time) and self.ramp_time >= 0):
+        if not (_is_number(self.ramp_time) and math.isfinite(self.ramp_time) and self.ramp_time >= 0):
             raise SpecError(f"safety.ramp_time: must be >= 0 s, got {self.ramp_time!r}")
-        if not (math.isfinite(self.homing_effort_factor) and self.homing_effort_factor > 0):
+        if not (_is_number(self.homing_effort_factor) and math.isfinite(self.homing_effort_factor)
+                and self.homing_effort_factor > 0):
             raise SpecError(f"safety.homing_effort_factor: must be > 0, got {self.homing_effort_factor!r}")
 
     def replace(self, **changes: Any) -> "SafetyConfig":

@@ -394,6 +394,10 @@ class FirmwareParams:
                     continue
                 if not isinstance(vals, list):
                     raise ConfigError(f"{p}: {key}: expected a list of {PARAM_LENGTH[short]} numbers")
+                try:
+                    cls({short: tuple(vals)})  # validated here, so that the message names the file
+                except ConfigError as exc:
+                    raise ConfigError(f"{p}: {exc}") from None
                 values[short] = tuple(vals)
         return cls(values)
 
@@ -448,7 +452,7 @@ def parse_param_yaml(text: str) -> dict[str, list[float]]:
             continue
         stripped = line.strip()
         try:
-            if stripped.startswith("-"):
+            if stripped.startswith(("- ", "-\t")):  # "-0.09" is a number, not an item
                 if key is None:
                     raise ConfigError(f"line {n}: list item before any key")
                 out[key].append(_number(stripped[1:].strip()))
@@ -463,6 +467,8 @@ def parse_param_yaml(text: str) -> dict[str, list[float]]:
                     out[key] = [_number(x.strip()) for x in rest[1:-1].split(",") if x.strip()]
             else:
                 raise ConfigError(f"line {n}: cannot read {raw!r} (expected 'key:' or '- number')")
+        except ConfigError:
+            raise  # a ConfigError is a ValueError too: it must not become "not a number"
         except ValueError:
             raise ConfigError(f"line {n}: not a number in {raw!r}") from None
     return out
