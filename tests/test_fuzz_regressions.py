@@ -78,6 +78,8 @@ def test_lab_file_values_of_the_wrong_kind(tmp_path, text):
     ('voltage_range = "10"', "ESCON voltage_range must be a number, got '10'"),
     ("duty_min = []", "ESCON duty_min must be a number, got []"),
     ("peak = true", "current limits: peak must be a number, got True"),
+    ('current_range = "5"', "ESCON current_range must be a number, got '5'"),  # the spec-derived defaults
+    ('continuous = "4"', "ESCON continuous must be a number, got '4'"),       # compute with these two
 ])
 def test_lab_file_escon_values_of_the_wrong_kind(tmp_path, line, msg):
     lab = tmp_path / "lab.toml"
@@ -91,16 +93,15 @@ def test_lab_file_escon_values_of_the_wrong_kind(tmp_path, line, msg):
 
 
 # fuzz target setup_toml (2026-12-22): spec = "~user/..." for a user that does not exist raised
-# RuntimeError ("Could not determine home directory") from Path.expanduser in tools/setup_file.py.
-# The fix belongs there (not a file of this test's author): until it lands this test is a strict
-# xfail on exactly that RuntimeError; the fix turns it into a pass, and its marker goes with the fix.
-@pytest.mark.xfail(strict=True, raises=RuntimeError,
-                   reason="footpad/tools/setup_file.py does not catch Path.expanduser's RuntimeError yet")
+# RuntimeError ("Could not determine home directory") from Path.expanduser in tools/setup_file.py;
+# it is a ConfigError naming the key now.
 def test_setup_file_spec_path_of_an_unknown_user_is_a_config_error(tmp_path):
     setup = tmp_path / "setup.toml"
     setup.write_text('[left]\nurl = "sim://left"\nspec = "~nosuchuser-footpad/spec.toml"\n')
-    with pytest.raises(ConfigError, match="left.spec"):
+    with pytest.raises(ConfigError, match="left.spec.*cannot expand"):
         load_setup(setup)
+    with pytest.raises(ConfigError, match="cannot expand the setup file path"):
+        load_setup("~nosuchuser-footpad/setup.toml")
 
 
 # fault injection (netft_flood, soak run): one stray datagram with a far-ahead ft_sequence made every

@@ -197,6 +197,8 @@ def test_netftapi2_namespaced_tags_and_render_fields():
     assert "<comrdtrate>1000</comrdtrate><comrdtbsiz>3</comrdtbsiz>" in page
     assert "<runstat>0x80000001</runstat>" in render_netftapi2_xml(CalInfo(), status=0x180000001, calsel=2)
     assert "<cfgcalsel>2</cfgcalsel>" in render_netftapi2_xml(CalInfo(), calsel=2)
+    # the defaults: the box's 7000 Hz RDT rate, one record per datagram
+    assert "<comrdtrate>7000</comrdtrate><comrdtbsiz>1</comrdtbsiz>" in render_netftapi2_xml(CalInfo())
 
 
 def test_unknown_unit_code_messages_list_the_units():

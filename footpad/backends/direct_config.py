@@ -17,7 +17,7 @@ from typing import Any, Mapping
 from footpad.drivers.escon import EsconChannelConfig
 from footpad.drivers.io.base import NONE, ChannelMap
 from footpad.drivers.ls7366 import CounterConfig
-from footpad.errors import FootpadError, URLError
+from footpad.errors import CommandError, FootpadError, URLError
 from footpad.model.spec import JOINT_NAMES, N_JOINTS, PlatformSpec, load_spec
 
 
@@ -194,6 +194,10 @@ class DirectConfig:
         s = self.spec
         kt_tr = s.drive.torque_constant * s.transmission()[joint]
         table = dict(self.escon)
+        for key in ("current_range", "continuous"):  # the defaults below compute with them
+            value = table.get(key)
+            if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))):
+                raise CommandError(f"ESCON {key} must be a number, got {value!r}")
         table.setdefault("current_range", s.drive.current_limit)
         nominal = s.ratings.nominal[joint] / kt_tr if kt_tr > 0 else 0.0
         peak = s.ratings.peak[joint] / kt_tr if kt_tr > 0 else 0.0

@@ -309,7 +309,10 @@ def _spec(ctx: _Ctx, side: str, table: dict[str, Any]) -> tuple[PlatformSpec | N
         elif raw in ("gen2-left", "gen2-right"):
             spec, source = PlatformSpec.gen2(raw[5:]), f"second-generation preset ({raw})"  # type: ignore[arg-type]
         else:
-            p = Path(raw).expanduser()
+            try:
+                p = Path(raw).expanduser()
+            except RuntimeError as exc:  # "~user" of an unknown user; found by fuzz/ (setup_toml)
+                raise ctx.fail(key, f"cannot expand {raw!r}: {exc}") from None
             if not p.is_absolute():
                 p = ctx.base / p
             try:
@@ -518,7 +521,10 @@ def load_setup(path: str | Path) -> Setup:
         import tomllib  # type: ignore[import-not-found]
     except ModuleNotFoundError:  # pragma: no cover - python 3.10
         import tomli as tomllib  # type: ignore[no-redef]
-    p = Path(path).expanduser()
+    try:
+        p = Path(path).expanduser()
+    except RuntimeError as exc:  # "~user" of an unknown user
+        raise ConfigError(f"cannot expand the setup file path {str(path)!r}: {exc}") from None
     try:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:

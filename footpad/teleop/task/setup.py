@@ -136,7 +136,10 @@ def _url_note(setup: Any, side: str, url: str, config: TaskConfig, models: dict[
 def resolve_model_path(model: str, setup_path: Path | None) -> str:
     """A model file named in a setup file's URL: a relative path next to the setup file
     if it exists there, else as given (relative to the working directory)."""
-    p = Path(model).expanduser()
+    try:
+        p = Path(model).expanduser()
+    except RuntimeError:  # "~user" of an unknown user: left as written; opening the twin names it
+        p = Path(model)
     if not p.is_absolute() and setup_path is not None:
         candidate = Path(setup_path).parent / p
         if candidate.exists():
