@@ -221,6 +221,7 @@ def fuzz_stack():
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 def test_bus_fuzz_malformed_frames_dropped_never_crash(fuzz_stack, frames):
     module, node, io, injector = fuzz_stack
+    start_io, start_node = io.stats.dropped, node.dropped  # before sending: the receivers count as frames arrive
     for cob, data in frames:
         injector.send(can.Message(arbitration_id=cob, data=data, is_extended_id=False))
     expect_io_drops = sum(
@@ -230,7 +231,6 @@ def test_bus_fuzz_malformed_frames_dropped_never_crash(fuzz_stack, frames):
     )
     expect_node_drops = sum(1 for cob, data in frames
                             if (cob == 0x201 and len(data) != 1) or (cob == 0x301 and len(data) != 8))
-    start_io, start_node = io.stats.dropped, node.dropped
     assert _wait(lambda: io.stats.dropped - start_io >= expect_io_drops and node.dropped - start_node >= expect_node_drops)
     # the link still works after the garbage
     module.set_potentiometer(3, 1.25)

@@ -144,7 +144,8 @@ def test_zero_effort_on_exception_inside_with(firmware) -> None:
                 p.command_effort([3.0, 3.0, 0.0, 0.0, 0.0])
                 wait_for(lambda: fw.desired.FxDes == 3.0, 2.0, "the effort")
                 raise RuntimeError("user bug")
-        assert fw.desired == gen1.FootInput(0.0, 0.0, 0.0, 0.0, 0.0, gen1.NORMAL)
+        # the zero was written before close() returned; the firmware decodes it on its own thread
+        wait_for(lambda: fw.desired == gen1.FootInput(0.0, 0.0, 0.0, 0.0, 0.0, gen1.NORMAL), 1.0, "the zero")
         wait_for(lambda: fw.stats.tx_stops == 1 and fw.applied == (0.0, 0.0, 0.0), 1.0, "TX stop, zero applied")
 
 
