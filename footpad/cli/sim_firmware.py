@@ -93,7 +93,7 @@ def register(app: typer.Typer) -> None:
             from footpad.sim.faults import FW_KINDS, FaultScript
 
             script = FaultScript.load(faults)
-            other = sorted({f.kind for f in script.faults} - set(FW_KINDS))
+            other = script.kinds_outside(FW_KINDS)
             if other:
                 raise ConfigError(f"{faults}: fault kind(s) {', '.join(other)} are not firmware faults; "
                                   f"footpad sim firmware plays {', '.join(FW_KINDS)}")

@@ -70,7 +70,7 @@ def register(app: typer.Typer) -> None:
             from footpad.sim.faults import NETFT_KINDS, FaultScript
 
             script = FaultScript.load(faults)
-            other = sorted({f.kind for f in script.faults} - set(NETFT_KINDS))
+            other = script.kinds_outside(NETFT_KINDS)
             if other:
                 raise ConfigError(f"{faults}: fault kind(s) {', '.join(other)} need an I/O node; "
                                   f"footpad sim netft plays {', '.join(NETFT_KINDS)}")

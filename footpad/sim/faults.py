@@ -201,6 +201,11 @@ class FaultScript:
         except ConfigError as exc:
             raise ConfigError(f"{p}: {exc}") from None
 
+    def kinds_outside(self, allowed: Iterable[str]) -> list[str]:
+        """The script's fault kinds that are not in ``allowed`` (sorted): what
+        a device-specific player (``footpad sim firmware``, ``sim netft``) refuses."""
+        return sorted({f.kind for f in self.faults} - set(allowed))
+
     def to_toml(self) -> str:
         """The script as TOML (what :meth:`from_toml` reads)."""
         lines = []
