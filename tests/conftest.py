@@ -17,6 +17,22 @@ import pytest  # noqa: E402
 
 from footpad.safety import SafetyConfig  # noqa: E402
 
+#: DDS domain ids the tests use (a domain's ports: 7400 + 250 * id, so at most 232)
+_DDS_DOMAINS = range(100, 233)
+
+
+@pytest.fixture
+def dds_domain() -> Callable[[], int]:
+    """A factory of DDS domain ids for this test: random, and disjoint between
+    pytest-xdist workers (worker k of n takes the ids ``= k mod n``), so two
+    tests running at once never share a domain."""
+    import random
+
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
+    k, n = int(worker.removeprefix("gw") or 0), int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    ids = [d for d in _DDS_DOMAINS if d % n == k % n]
+    return lambda: random.choice(ids)
+
 
 @contextmanager
 def _serve_firmware(port: str = "pty", *, plant: str = "simple", side: str = "right", link: Any = None,

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import random
 import threading
 import time
 from dataclasses import replace
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import pytest
@@ -73,8 +73,8 @@ def test_bad_configuration_names_file_and_key(tmp_path: Path) -> None:
         Ros2ArmConfig.from_toml(p)
 
 
-def test_arm_streams_targets_and_reads_pose_and_wrench() -> None:
-    cfg = replace(Ros2ArmConfig.from_toml(EXAMPLES / "ros2_franka.toml"), domain=random.randint(100, 200),
+def test_arm_streams_targets_and_reads_pose_and_wrench(dds_domain: Callable[[], int]) -> None:
+    cfg = replace(Ros2ArmConfig.from_toml(EXAMPLES / "ros2_franka.toml"), domain=dds_domain(),
                   wrench_in_tool=False)
     fake = FakeArm(cfg, [1.0, -2.0, 3.0, 0.0, 0.0, 0.1])
     arm = Ros2Arm(cfg)
@@ -96,7 +96,7 @@ def test_arm_streams_targets_and_reads_pose_and_wrench() -> None:
         fake.close()
 
 
-def test_no_arm_is_a_clear_error() -> None:
-    cfg = Ros2ArmConfig(domain=random.randint(100, 200), timeout=0.3)
+def test_no_arm_is_a_clear_error(dds_domain: Callable[[], int]) -> None:
+    cfg = Ros2ArmConfig(domain=dds_domain(), timeout=0.3)
     with pytest.raises(StateError, match="no pose on /current_pose"):
         Ros2Arm(cfg)

@@ -4,13 +4,12 @@ and the ``footpad serve`` command itself."""
 from __future__ import annotations
 
 import os
-import random
 import signal
 import subprocess
 import sys
 import threading
 import time
-from typing import Any, Iterator
+from typing import Any, Callable, Iterator
 
 import numpy as np
 import pytest
@@ -22,8 +21,8 @@ pytestmark = pytest.mark.timeout(90)
 
 
 @pytest.fixture()
-def domain() -> int:
-    return random.randint(100, 200)
+def domain(dds_domain: Callable[[], int]) -> int:
+    return dds_domain()
 
 
 @pytest.fixture()

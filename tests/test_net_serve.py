@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -290,11 +289,11 @@ def peer_script(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.fixture(autouse=True)
-def domain() -> Iterator[int]:
+def domain(dds_domain: Callable[[], int]) -> Iterator[int]:
     """A DDS domain of this test's own (nothing of another test, or a stray process, can reach it);
     every peer started is killed at the end."""
     global DOMAIN
-    DOMAIN = random.randint(100, 200)
+    DOMAIN = dds_domain()
     yield DOMAIN
     while _PEERS:
         _PEERS.pop().kill()

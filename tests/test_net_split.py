@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 import pytest
 
@@ -25,14 +27,15 @@ def _check_timeline(timeline: list[tuple[float, float, float]], lag: int, dt: fl
 
 
 @pytest.mark.parametrize("pipeline", [True, False], ids=["pipelined", "strict-lockstep"])
-def test_split_task_matches_the_in_process_task(pipeline: bool) -> None:
+def test_split_task_matches_the_in_process_task(pipeline: bool, dds_domain: Callable[[], int]) -> None:
     from footpad.net.split_task import run_split
     from footpad.teleop.task.config import TaskConfig
     from footpad.teleop.task.run import run_task
 
     local = run_task(TaskConfig(duration_scale=0.5), phases=PHASES)
     timeline: list[tuple[float, float, float]] = []
-    split = run_split(TaskConfig(duration_scale=0.5), phases=PHASES, pipeline=pipeline, timeline=timeline)
+    split = run_split(TaskConfig(duration_scale=0.5), phases=PHASES, pipeline=pipeline, timeline=timeline,
+                      domain=dds_domain())
     a, b = local.log, split.log
     assert a["t"].shape == b["t"].shape
     _check_timeline(timeline, lag=2 if pipeline else 0)

@@ -192,6 +192,35 @@ def test_renegotiation_after_silence_and_reannounce(device: Device) -> None:
         s.close()
 
 
+def test_late_answer_to_a_second_request_is_no_renegotiation(device: Device) -> None:
+    """A device slow to answer gets request-topics twice; its second, identical
+    answer arrives configured and must not drop telemetry for a re-negotiation
+    (it did, on a loaded CI host).  An unprompted announcement is a boot."""
+    received: list = []
+    s = make_session(device.path, received, renegotiate_after=0.2)
+    s.start()
+    try:
+        device.expect(ID_PUBLISHER)
+        device.expect(ID_PUBLISHER, timeout=2.0)  # the first went unanswered: asked again
+        device.announce()
+        s.wait_configured(2.0)
+        device.announce()  # the late answer to the second request, ids unchanged
+        device.send(125, bytes(22))  # telemetry on the negotiated id (the session passes payloads through)
+        deadline = time.monotonic() + 2
+        while not received and time.monotonic() < deadline:
+            time.sleep(0.005)
+        assert received and s.configured
+        assert s.stats.negotiations == 1 and s.stats.device_boots == 0
+        # nobody asked now: the same announcement is a device that booted
+        device.announce()
+        deadline = time.monotonic() + 2
+        while s.stats.negotiations < 2 and time.monotonic() < deadline:
+            time.sleep(0.005)
+        assert s.stats.device_boots == 1 and s.stats.negotiations == 2 and s.configured
+    finally:
+        s.close()
+
+
 def test_link_loss_and_reconnect(tmp_path) -> None:
     dev = Device()
     link = tmp_path / "footpad-right"

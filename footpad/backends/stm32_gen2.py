@@ -388,7 +388,8 @@ class Stm32Gen2Platform(RosserialLinkPlatform):
         self.session.send_request(self.names.set_state, gen2.encode_set_state(RESET_UC))
         deadline = time.monotonic() + timeout
         sid = self._sid
-        while not (self.session.stats.negotiations > before and self.session.configured and self._sid > sid + 2):
+        while not (self.session.stats.negotiations > before and self.session.configured and self._sid > sid + 2
+                   and not self._stale):
             if time.monotonic() > deadline:
                 raise LinkError(f"{self.url}: the firmware did not come back within {timeout:g} s after RESET_UC")
             time.sleep(0.005)

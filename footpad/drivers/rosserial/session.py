@@ -199,6 +199,9 @@ class RosserialSession:
     Behaviour: request-topics is sent on start and again every
     ``renegotiate_after`` s while no negotiation has completed, and whenever
     the device falls silent that long (it reset, or dropped out of sync);
+    while configured, an announcement re-negotiates when it changes a topic
+    id or comes unprompted (the device booted: ``on_device_boot``), never
+    when it is a late answer to an earlier request with the same ids;
     every time request (topic 10) is answered with ``time_source()``; device
     log messages go to the ``footpad.device`` logger (``logger_name``);
     a TopicInfo whose md5 differs from ours raises
@@ -701,7 +704,9 @@ class RosserialSession:
                 self._unanswered -= 1
             elif self._configured:
                 self.stats.device_boots += 1
-                log.info("%s: device announced %s unprompted: it rebooted", self.name, info.topic_name)
+                log.info("%s: device announced %s unprompted: it rebooted, re-negotiating", self.name,
+                         info.topic_name)
+                self._configured = False
                 self._emit(self.events.on_device_boot)
         entry: Any
         if kind in (ID_SERVICE_RESPONSE, ID_SERVICE_REQUEST):
@@ -731,7 +736,8 @@ class RosserialSession:
             return
         if isinstance(entry, _Service):
             old = entry.response_id if kind == ID_SERVICE_RESPONSE else entry.request_id
-            if self._configured and old is not None:
+            # the same id again is a late answer to a request sent while negotiating: nothing changed
+            if self._configured and old is not None and old != info.topic_id:
                 log.info("%s: device re-announced service %s, re-negotiating", self.name, info.topic_name)
                 self._configured = False
             if kind == ID_SERVICE_RESPONSE:
@@ -745,7 +751,7 @@ class RosserialSession:
                 entry.seen_request = True
             self._check_complete()
             return
-        if self._configured and entry.topic_id is not None:
+        if self._configured and entry.topic_id is not None and entry.topic_id != info.topic_id:
             log.info("%s: device re-announced %s (id %d), re-negotiating", self.name, info.topic_name, info.topic_id)
             self._configured = False
         if kind == ID_PUBLISHER:
@@ -762,6 +768,8 @@ class RosserialSession:
         if all(e.seen for e in entries):
             for e in entries:
                 e.seen = False
+            if self._configured:
+                return  # a repeated answer with the same ids: nothing to negotiate
             with self._cond:
                 self._error = None
                 self._configured = True
