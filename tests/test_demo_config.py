@@ -190,11 +190,23 @@ def test_bad_setup_files_give_clear_errors(tmp_path: Path, text: str, words: lis
         assert w in flat, (w, flat)
 
 
-def test_split_refuses_a_setup_it_cannot_apply(tmp_path: Path) -> None:
+def test_split_gets_the_applied_setup(tmp_path: Path, monkeypatch) -> None:
+    """``demo --config --split`` hands the config with the setup applied to the split run
+    (tests/test_net_split.py shows the feet process runs it)."""
+    seen: list[TaskConfig] = []
+
+    class Stop(Exception):
+        pass
+
+    def fake_run_split(config: TaskConfig, **_: Any) -> Any:
+        seen.append(config)
+        raise Stop
+
+    monkeypatch.setattr("footpad.net.split_task.run_split", fake_run_split)
     path = _write(tmp_path, '[telefunctioning.right]\nscale = [4.0, 4.0, 4.0]\n')
     r = CliRunner().invoke(app, ["demo", "--config", str(path), "--split", "--out", str(tmp_path / "d")])
-    assert r.exit_code == 2, r.output
-    assert "--split" in r.output
+    assert isinstance(r.exception, Stop), r.output
+    assert seen and seen[0].telefunctioning["right"].scale == (4.0, 4.0, 4.0)
 
 
 def test_apply_setup_without_a_file_path_names_the_setup() -> None:

@@ -60,3 +60,57 @@ def test_timeline_check_fails_on_a_skipped_or_repeated_period() -> None:
     for bad in (skipped, repeated):
         with pytest.raises(AssertionError):
             _check_timeline(bad, lag=2)
+
+
+LAB = """
+[left]
+url = "sim://left?homed=1&model=left-model.toml"
+[right]
+url = "sim://right?homed=1"
+spec = "right"
+[right.spec_overrides]
+joints = { passive_friction = [3.0, 3.5, 0.02, 0.05, 0.05] }
+[safety.right]
+ramp_time = 0.3
+[telefunctioning.right]
+scale = [4.0, 4.0, 4.0]
+"""
+
+
+def test_split_task_runs_the_setup_file_on_both_sides(tmp_path, dds_domain: Callable[[], int]) -> None:
+    """A lab setup (spec override, safety, telefunctioning, a twin model) reaches the feet
+    process too: the split log is the in-process log of the same config, not of the default."""
+    from footpad.net.split_task import run_split
+    from footpad.teleop.mapping import PLATFORM_TO_ROBOT
+    from footpad.teleop.task.config import TaskConfig
+    from footpad.teleop.task.run import run_task
+    from footpad.teleop.task.setup import apply_setup
+    from footpad.tools.setup_file import load_setup
+
+    (tmp_path / "left-model.toml").write_text("[friction.d2]\ncoulomb = 0.5\nviscous = 2.5\n")
+    (tmp_path / "lab.toml").write_text(LAB)
+    cfg, _ = apply_setup(TaskConfig(duration_scale=0.5), load_setup(tmp_path / "lab.toml"))
+    default = run_task(TaskConfig(duration_scale=0.5), phases=PHASES).log
+    local = run_task(cfg, phases=PHASES).log
+    split = run_split(cfg, phases=PHASES, domain=dds_domain()).log
+    # the setup changes the task (the right foot moves 5/4 as far for the same arm motion) ...
+    assert np.abs(local["right_foot"] - default["right_foot"]).max() > 0.005
+    # ... and the split run is the setup's task on both sides
+    for key in ("right_foot", "left_foot", "right_arm", "left_arm", "box"):
+        np.testing.assert_allclose(split[key], local[key], atol=1e-3, err_msg=key)
+    foot, target = split["right_foot"], split["right_target"]  # the arms' map: x4 on the right
+    coef, *_ = np.linalg.lstsq(np.hstack([foot, np.ones((len(foot), 1))]), target, rcond=None)
+    assert np.allclose(coef[:3].T, PLATFORM_TO_ROBOT * 4.0, atol=1e-6)
+
+
+def test_feet_command_options_are_checked(tmp_path) -> None:
+    import pickle
+
+    from footpad.net.split_task import main
+
+    with pytest.raises(SystemExit) as err:
+        main(["feet", "--task-config", str(tmp_path / "c.pickle"), "--config", str(tmp_path / "lab.toml")])
+    assert err.value.code == 2
+    (tmp_path / "c.pickle").write_bytes(pickle.dumps({"duration_scale": 0.5}))
+    with pytest.raises(TypeError, match="not a TaskConfig"):
+        main(["feet", "--task-config", str(tmp_path / "c.pickle")])

@@ -45,7 +45,8 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     # test files that build no SafetyConfig at import (run with --noconftest: see NO_CONFTEST)
     "safety.config": ("footpad/safety/config.py", ("tests/test_safety_errors.py", "tests/test_safety_config_mutants.py")),
     "platform": ("footpad/platform.py",
-                 ("tests/test_platform_base.py", "tests/test_write_path.py", "tests/test_platform_mutants.py")),
+                 ("tests/test_platform_base.py", "tests/test_write_path.py", "tests/test_deferred_decision.py",
+                  "tests/test_safety_twin.py", "tests/test_sim_platform.py", "tests/test_platform_mutants.py")),
     "rosserial.framing": ("footpad/drivers/rosserial/framing.py",
                           ("tests/test_rosserial_framing.py", "tests/test_rosserial_wire.py", "tests/test_rosserial_mutants.py")),
     "rosserial.ros1": ("footpad/drivers/rosserial/ros1.py",

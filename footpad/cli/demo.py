@@ -99,10 +99,6 @@ def demo(
         console.print(f"setup {setup_file}" + (f" ({setup.name})" if setup.name else "") + ":", markup=False)
         for line in notes:
             console.print(f"  {line}", markup=False, highlight=False)
-    if split and (config.model or config.specs or config.safety or config.telefunctioning or config.models):
-        raise typer.BadParameter("the feet process of --split opens the default twins: the setup file's specs, "
-                                 "safety, telefunctioning and models (and --model) apply to the in-process task "
-                                 "only; run it without --split", param_hint="--split")
     console.print(f"footpad demo: bipedal task, {config.duration:.1f} s simulated, control at "
                   f"{1.0 / config.period:.0f} Hz (platforms and arm physics at 1 kHz)")
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.percentage:>5.1f}%"),

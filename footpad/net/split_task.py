@@ -2,7 +2,10 @@
 
 * **feet** (:func:`serve_feet`, ``python -m footpad.net.split_task feet``):
   the two supervised twins with the scripted operator's feet and soles, as
-  in :func:`footpad.teleop.task.run.run_task`, served in lockstep by a
+  in :func:`footpad.teleop.task.run.run_task` (the same URLs and
+  ``footpad.open`` options: each side's spec, safety and identified model
+  from the :class:`~footpad.teleop.task.config.TaskConfig`, its
+  telefunctioning for the operator's script), served in lockstep by a
   :class:`~footpad.net.server.Server` under ``/footpad/left`` and
   ``/footpad/right``;
 * **arms** (:func:`run_arms`): the pybullet world (both iiwas, the box),
@@ -26,16 +29,27 @@ test asserts every period is there once).
 
 :func:`run_split` starts the feet process, runs the arms here and returns a
 :class:`~footpad.teleop.task.log.TaskResult` (``footpad demo --split``).
+Both processes run the one :class:`~footpad.teleop.task.config.TaskConfig`:
+:func:`run_split` hands the whole of it to the feet process (pickled into a
+private temporary directory that only this user can read, removed after the
+run), so whatever a setup file or a script put in it -- specs, safety,
+telefunctioning, models, the foot, the controller -- applies on both sides.
+Run as two commands (e.g. on two computers), both take the same
+``--duration / --seed / --noise`` and ``--config SETUP.toml`` (a lab setup
+file, applied as ``footpad demo --config`` does).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import pickle
 import random
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 from typing import Any, Callable
 
 from footpad.net.dds import NetworkConfig
@@ -43,10 +57,29 @@ from footpad.net.dds import NetworkConfig
 Progress = Callable[[float, str], None]
 
 
-def _config(duration: float, seed: int, noise: float) -> Any:
+def _config(duration: float, seed: int, noise: float, setup_file: str | None = None) -> Any:
+    """The TaskConfig of the command-line form: ``setup_file`` (a lab setup file) applied
+    as ``footpad demo --config`` applies it."""
     from footpad.teleop.task.config import TaskConfig
 
-    return TaskConfig(duration_scale=duration, seed=seed, ft_noise=noise)
+    c = TaskConfig(duration_scale=duration, seed=seed, ft_noise=noise)
+    if setup_file:
+        from footpad.teleop.task.setup import apply_setup
+        from footpad.tools.setup_file import load_setup
+
+        c, _ = apply_setup(c, load_setup(setup_file))
+    return c
+
+
+def _load_task_config(path: str) -> Any:
+    """The TaskConfig :func:`run_split` wrote for the feet process."""
+    from footpad.teleop.task.config import TaskConfig
+
+    with open(path, "rb") as f:
+        c = pickle.load(f)  # written by run_split in a directory only this user can read
+    if not isinstance(c, TaskConfig):
+        raise TypeError(f"{path}: not a TaskConfig ({type(c).__name__})")
+    return c
 
 
 def _t_end(c: Any, phases: tuple[str, ...] | None) -> float:
@@ -65,22 +98,21 @@ def serve_feet(c: Any, network: NetworkConfig, *, phases: tuple[str, ...] | None
     or a service request."""
     import footpad
     from footpad.net.server import ServeOptions, Server
-    from footpad.teleop.mapping import paper_preset
     from footpad.teleop.task.operator import SoleHold, intent_scripts
-    from footpad.teleop.task.scene import TaskWorld
+    from footpad.teleop.task.run import task_telefunctioning, twin_options, twin_url
 
     scripts, _, _, _ = intent_scripts(c)
     t_end = _t_end(c, phases)
     plats = {}
     try:
         for side in ("left", "right"):
-            p = footpad.open(f"sim://{side}?homed=1&seed={c.seed + (side == 'left')}&noise={c.ft_noise}", foot=c.foot)
+            p = footpad.open(twin_url(c, side), **twin_options(c, side))
             plats[side] = p
             p.enable()
         soles = {}
         for side in ("left", "right"):
             p = plats[side]
-            tf = paper_preset(side, platform_origin=p.read().tip, robot_origin=TaskWorld.READY[side])  # type: ignore[arg-type]
+            tf = task_telefunctioning(c, side, p.read().tip)
             sc, up, t_offset = scripts[side], tf.upsilon, p.clock()
             p.foot.track(lambda t, sc=sc, up=up, t_offset=t_offset: up.inverse(sc(t - t_offset)))
             soles[f"/footpad/{side}"] = SoleHold(p)
@@ -107,13 +139,12 @@ def run_arms(c: Any, network: NetworkConfig, *, progress: Progress | None = None
     ``timeline``: if given, gets ``(session t, left state t, right state t)`` [s] per cycle (the
     states the cycle used), then one row after the last cycle (the feet's final states)."""
     import footpad
-    from footpad.teleop.mapping import paper_preset
     from footpad.teleop.session import TeleopSide
     from footpad.teleop.task.config import PHASES
     from footpad.teleop.task.log import TaskLog, TaskResult
     from footpad.teleop.task.metrics import compute_metrics
     from footpad.teleop.task.operator import intent_scripts
-    from footpad.teleop.task.run import _fresh, _phase_at
+    from footpad.teleop.task.run import RobotFT, _fresh, _phase_at, task_telefunctioning
     from footpad.teleop.task.scene import TaskWorld
 
     _, windows, loads, hammers = intent_scripts(c)
@@ -132,8 +163,9 @@ def run_arms(c: Any, network: NetworkConfig, *, progress: Progress | None = None
         sides = []
         for side in ("left", "right"):
             p = plats[side]
-            tf = paper_preset(side, platform_origin=p.read().tip, robot_origin=TaskWorld.READY[side])  # type: ignore[arg-type]
-            sides.append(TeleopSide(p, world.arms[side], tf, controller=_fresh(c.controller), rendering=c.rendering,
+            tf = task_telefunctioning(c, side, p.read().tip)
+            arm = RobotFT(world.arms[side], c.robot_ft) if c.robot_ft.enabled else world.arms[side]
+            sides.append(TeleopSide(p, arm, tf, controller=_fresh(c.controller), rendering=c.rendering,
                                     orientation=world.orientation[side]))
         pending = list(loads)
         for th in hammers:
@@ -199,28 +231,32 @@ def _overlapped_session_class() -> Any:
 def run_split(config: Any = None, *, progress: Progress | None = None, phases: tuple[str, ...] | None = None,
               domain: int | None = None, pipeline: bool = True,
               timeline: list[tuple[float, float, float]] | None = None) -> Any:
-    """The task split in two processes on loopback: the feet in a child process, the arms here.
+    """The task split in two processes on loopback: the feet in a child process, the arms here,
+    both on ``config`` (the whole TaskConfig: see the module docstring).
     ``domain``: the DDS domain (default: a random one in 150..230, so concurrent runs do not meet);
     ``pipeline``, ``timeline``: see :func:`run_arms`."""
     c = config if config is not None else _config(1.0, 0, 0.0)
     dom = random.randint(150, 230) if domain is None else domain
     net = NetworkConfig(domain=dom)
-    args = [sys.executable, "-m", "footpad.net.split_task", "feet", "--duration", repr(c.duration_scale),
-            "--seed", str(c.seed), "--noise", repr(c.ft_noise), "--domain", str(dom)]
-    if phases:
-        args += ["--phases", "".join(phases)]
     env = {k: v for k, v in os.environ.items() if k != "CYCLONEDDS_URI"}
-    feet = subprocess.Popen(args, env=env)
-    try:
-        result = run_arms(c, net, progress=progress, phases=phases, pipeline=pipeline, timeline=timeline)
-        feet.wait(timeout=30)
-    finally:
-        if feet.poll() is None:
-            feet.terminate()
-            try:
-                feet.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                feet.kill()
+    with tempfile.TemporaryDirectory(prefix="footpad-split-") as tmp:  # mode 0700
+        task_file = Path(tmp) / "task_config.pickle"
+        task_file.write_bytes(pickle.dumps(c))
+        args = [sys.executable, "-m", "footpad.net.split_task", "feet", "--task-config", str(task_file),
+                "--domain", str(dom)]
+        if phases:
+            args += ["--phases", "".join(phases)]
+        feet = subprocess.Popen(args, env=env)
+        try:
+            result = run_arms(c, net, progress=progress, phases=phases, pipeline=pipeline, timeline=timeline)
+            feet.wait(timeout=30)
+        finally:
+            if feet.poll() is None:
+                feet.terminate()
+                try:
+                    feet.wait(timeout=5)
+                except subprocess.TimeoutExpired:
+                    feet.kill()
     if feet.returncode not in (0, None):
         from footpad.errors import FootpadError
 
@@ -229,17 +265,22 @@ def run_split(config: Any = None, *, progress: Progress | None = None, phases: t
 
 
 def main(argv: list[str] | None = None) -> None:
-    """``python -m footpad.net.split_task feet|arms --duration S --seed N --noise N --domain D``."""
+    """``python -m footpad.net.split_task feet|arms --duration S --seed N --noise N [--config SETUP]
+    --domain D`` (give both commands the same task options)."""
     ap = argparse.ArgumentParser(prog="python -m footpad.net.split_task")
     ap.add_argument("role", choices=("feet", "arms"))
     ap.add_argument("--duration", type=float, default=1.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--noise", type=float, default=0.0)
+    ap.add_argument("--config", default="", help="a lab setup file, applied as footpad demo --config applies it")
+    ap.add_argument("--task-config", default="", help=argparse.SUPPRESS)  # run_split's pickled TaskConfig
     ap.add_argument("--domain", type=int, default=0)
     ap.add_argument("--phases", default="")
     ap.add_argument("--no-pipeline", action="store_true", help="arms: strict lockstep (no one-period delay)")
     a = ap.parse_args(argv)
-    c = _config(a.duration, a.seed, a.noise)
+    if a.task_config and a.config:
+        ap.error("--task-config (written by run_split) and --config exclude each other")
+    c = _load_task_config(a.task_config) if a.task_config else _config(a.duration, a.seed, a.noise, a.config or None)
     phases = tuple(a.phases) or None
     net = NetworkConfig(domain=a.domain)
     if a.role == "feet":
