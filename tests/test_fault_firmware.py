@@ -241,6 +241,26 @@ def test_gen1_firmware_has_no_emergency_to_inject(firmware) -> None:
         assert "no emergency state" in player.played[0].error
 
 
+def test_a_fault_is_recorded_before_it_acts() -> None:
+    """What a fault causes can look it up at once: the link loss of an unplug is detected
+    while the player is still inside ``unplug()`` (the soak took such losses for unexpected)."""
+    seen: list[list[str]] = []
+
+    class Server:  # the two calls fw_unplug makes on a firmware server
+        def unplug(self, reset: bool) -> None:
+            seen.append([pf.fault.kind for pf in player.played])
+
+        def replug(self) -> None:
+            seen.append([pf.fault.kind for pf in player.played])
+
+    player = FaultPlayer(FaultScript((TimedFault(0.0, "fw_unplug", duration=0.05),)), firmware=Server())
+    with player:
+        deadline = time.monotonic() + 2.0
+        while not player.done and time.monotonic() < deadline:
+            time.sleep(0.01)
+    assert seen == [["fw_unplug"], ["fw_unplug"]] and player.played[0].ended is not None
+
+
 def test_gen1_reset_into_homing_is_stopped_by_the_hosts_zero() -> None:
     """The real gen1 firmware boots into homing and pushes toward its switches by itself.  After a
     reset mid-stream every frame the host writes carries stateDes=normal (the next effort frame, at

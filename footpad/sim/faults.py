@@ -334,12 +334,12 @@ class FaultPlayer:
                 while pending and pending[0].at <= now:
                     f = pending.pop(0)
                     p = PlayedFault(f, began=time.monotonic())
+                    self.played.append(p)  # before it acts: what it causes can already look it up
                     try:
                         self._begin(f)
                     except Exception as exc:  # a device that cannot take it now: record, go on
                         p.error = f"{type(exc).__name__}: {exc}"
                         p.ended = p.began
-                    self.played.append(p)
                 for p in self.played:
                     if p.ended is None and p.fault.end <= now:
                         self._end(p)
