@@ -378,6 +378,25 @@ def test_homed_as_a_tuple_counts() -> None:
     p = Reporting()  # homed reported as a tuple of bools
     p.enable()
     assert p.mode is Mode.ENABLED
+    p.command_effort([1.0, 0, 0, 0, 0])  # the supervisor sees the joints homed: the effort flows
+    assert p.writes[-1] == [1.0, 0, 0, 0, 0]
+
+
+class Float32Q(Recorder):
+    """A backend that reports q as float32 (not the float64 fast path)."""
+
+    def _read_device(self) -> DeviceReading:
+        return DeviceReading(t=0.0, q=self.q.astype(np.float32), dq=np.zeros(5), homed=np.ones(5, dtype=bool))
+
+
+def test_the_tip_of_a_float32_q_uses_the_platforms_geometry() -> None:
+    geo = dataclasses.replace(RIGHT.geometry, **{f.name: getattr(RIGHT.geometry, f.name) * 1.5
+                                                 for f in dataclasses.fields(RIGHT.geometry)
+                                                 if isinstance(getattr(RIGHT.geometry, f.name), float)})
+    spec = RIGHT.replace(geometry=geo)
+    tip = Float32Q(spec).read().tip
+    np.testing.assert_allclose(tip, kinematics.tip_position(Q.astype(np.float32).astype(float), spec), atol=1e-9)
+    assert np.abs(tip - kinematics.tip_position(Q, RIGHT)).max() > 1e-3
 
 
 # ----------------------------------------------------------- what is written, and when
@@ -389,8 +408,10 @@ def test_a_new_request_is_always_written_a_held_one_only_when_it_changes() -> No
     p.disable()  # zero again, even though zero was written last
     assert len(p.writes) == n + 1 and p.read().effort_requested.tolist() == [0.0] * 5
     p.enable()
+    n = len(p.writes)
     p.command_effort([1.0, 0, 0, 0, 0])
     p.command_effort([1.0, 0, 0, 0, 0])  # the same request again: written again
+    assert p.writes[n:] == [[1.0, 0, 0, 0, 0]] * 2
     n = len(p.writes)
     for _ in range(3):
         p.read()  # new samples, the request held, the effort unchanged: nothing new to write
