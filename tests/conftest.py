@@ -2,13 +2,21 @@
 
 The whole suite runs with ``FOOTPAD_CHECK_CACHES=1`` (set here, before
 footpad is imported; subprocesses inherit it): every cache hit in footpad is
-recomputed and compared (:mod:`footpad.debug`)."""
+recomputed and compared (:mod:`footpad.debug`).
+
+SIGINT is given its default handler here when the suite was started with it
+ignored (a runner launched as a background job of a non-interactive shell
+inherits ``SIG_IGN``, and so would every command the Ctrl-C tests start):
+those tests check what a command does on Ctrl-C in a terminal."""
 
 from __future__ import annotations
 
 import os
+import signal
 
 os.environ.setdefault("FOOTPAD_CHECK_CACHES", "1")
+if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:  # exec keeps an ignored signal ignored, a handler does not
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 from contextlib import contextmanager  # noqa: E402
 from typing import Any, Callable, ContextManager, Iterator  # noqa: E402
