@@ -233,6 +233,39 @@ def test_enable_ramps_without_jump(req, n):
     assert np.allclose(np.abs(prev), np.minimum(np.abs(r), PEAK))
 
 
+def _enabled(t: float, seq: int, q: np.ndarray) -> PlatformState:
+    return PlatformState(t=t, seq=seq, q=q, dq=np.zeros(5), homed=np.ones(5, bool), mode=Mode.ENABLED)
+
+
+def test_a_late_first_command_still_ramps_from_zero():
+    """enable(), then 2 s without a command (the watchdog arms with the first
+    command, so nothing trips): the first command ramps from zero over
+    ramp_time, it is not applied in full at once (found by the soak)."""
+    sup = Supervisor(SPEC, SafetyConfig(ramp_time=0.2, watchdog_period=0.15, stale_period=None))
+    mid = (LO + HI) / 2  # far from every wall: nothing non-zero is applied before the command
+    for k in range(2001):
+        assert not np.any(sup.tick(k * 0.001, _enabled(k * 0.001, k, mid)).effort)
+    r = np.array([0.0, 10.0, 0.0, 0.0, 0.0])
+    t1 = 2.001
+    assert sup.update(t1, _enabled(t1, 2001, mid), r).effort[1] == 0.0  # the ramp starts at this command
+    assert sup.update(t1 + 0.05, _enabled(t1 + 0.05, 2002, mid), r).effort[1] == pytest.approx(2.5)
+    assert sup.update(t1 + 0.1, _enabled(t1 + 0.1, 2003, mid), r).effort[1] == pytest.approx(5.0)
+    assert sup.update(t1 + 0.2, _enabled(t1 + 0.2, 2004, mid), r).effort[1] == pytest.approx(10.0)
+
+
+def test_a_wall_already_pushing_keeps_its_ramp_at_the_first_command():
+    """enable() inside d2's upper wall margin: the wall pushes inward, ramped
+    from the entry; the session's first command, 0.1 s later, does not
+    restart the ramp (no step of the wall's effort back to zero)."""
+    sup = Supervisor(SPEC, SafetyConfig(ramp_time=0.2, watchdog_period=None, stale_period=None))
+    q = (LO + HI) / 2
+    q[1] = HI[1] - 0.5 * MARGIN[1]
+    efforts = [sup.tick(k * 0.001, _enabled(k * 0.001, k, q)).effort[1] for k in range(101)]
+    assert efforts[0] == 0.0 and efforts[-1] < 0.0  # inward, ramping
+    first = sup.update(0.101, _enabled(0.101, 101, q), np.zeros(5)).effort[1]
+    assert first == pytest.approx(efforts[-1] * 0.101 / 0.100)  # the ramp from the entry goes on
+
+
 def test_thermal_budget_lets_peak_through_briefly_then_continuous():
     cfg = SafetyConfig(ramp_time=0.0, watchdog_period=None, stale_period=None, walls=False)
     sup = Supervisor(SPEC, cfg)

@@ -32,7 +32,11 @@ Rules, in order (units SI, joint order ``d1, d2, theta, phi, psi``):
    continuous rating, so the budget is never exceeded for cycles shorter
    than ``thermal_taper x peak_duration``.
 5. After (re-)entering an effort mode the result is scaled by a ramp
-   ``0 -> 1`` over ``ramp_time``: re-enabling never produces a jump.
+   ``0 -> 1`` over ``ramp_time``, timed from the session's first command
+   when nothing non-zero was applied before it (a first command that comes
+   seconds after ``enable()`` still ramps from zero), else from the entry
+   (a wall already pushing keeps ramping, without a step back to zero):
+   re-enabling never produces a jump.
 
 The supervisor assumes what it decides is applied until the next decision
 (sample and hold) and charges the thermal budget accordingly.
@@ -177,7 +181,8 @@ class Supervisor:
         self._t_wd = 0.0  # watchdog reference: last command or entry into an effort mode
         self._t_seq = 0.0  # last time a new telemetry sample was seen
         self._seq: int | None = None
-        self._t_enter = 0.0
+        self._t_enter = 0.0  # the ramp's start: entry into the effort mode, or its first command
+        self._quiet_session = True  # nothing non-zero applied since the entry
         self._was_effort_mode = False
         self._armed = False
         self._latched: list[Fault] = []
@@ -265,6 +270,8 @@ class Supervisor:
         if req is not None:
             # after the watchdog check: a command arriving later than one period
             # after the previous one trips it too (no cycle saw the gap otherwise)
+            if effort_mode and not self._armed and self._quiet_session:
+                self._t_enter = t  # the session's first command: the ramp starts here
             self._req = req
             self._t_wd = t
             self._armed = effort_mode
@@ -289,6 +296,8 @@ class Supervisor:
         else:
             out = self._shape(mode is Mode.HOMING, q, dq, limits)
             ramp = self._ramp(t, out, limits)
+            if self._quiet_session and any(out):
+                self._quiet_session = False
         self._applied = out
         decision = Decision(t, np.array(out), np.array(self._req), tuple(limits), tuple(self._latched), new, braking, ramp)
         self._last = decision
@@ -349,6 +358,7 @@ class Supervisor:
                 self._req = [0.0] * N_JOINTS
             self._armed = False  # the watchdog arms with the first command of this session
             self._t_enter = self._t_wd = self._t_seq = t
+            self._quiet_session = True
             self._seq = seq
         self._was_effort_mode = effort_mode
         if seq != self._seq:
