@@ -340,14 +340,31 @@ def test_rotation_error_exponentiates_back_to_rd_rt(qd, q) -> None:  # type: ign
     e = rotation_error(Rd, R)
     assert np.linalg.norm(e) <= math.pi + 1e-12
     E = Rd @ R.T
-    # at pi - d the axis' sign is decided from terms of size d: a wrong sign rotates by
-    # pi - d about -u instead of +u, a rotation 2 d apart (found: d = 1e-6); elsewhere ~1e-12
+    # at pi - d the axis' sign is decided from the antisymmetric part, of size 2 d: it can
+    # only come out wrong (a rotation 2 d apart) where 2 d is at the rounding of E
     near_pi = math.pi - float(np.linalg.norm(e))
-    assert np.allclose(_rodrigues(e), E, atol=max(1e-6, 4.0 * near_pi))
-    angle = math.acos(max(-1.0, min(1.0, 0.5 * (np.trace(E) - 1.0))))
+    assert np.allclose(_rodrigues(e), E, atol=max(1e-9, 4.0 * near_pi))
+    v = np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
+    angle = math.atan2(0.5 * float(np.linalg.norm(v)), 0.5 * (np.trace(E) - 1.0))
     if 1e-6 < angle < math.pi - 0.1:  # closer to pi, 1/sin amplifies the rounding of E
-        v = np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
         assert np.allclose(e, angle * v / (2 * math.sin(angle)), rtol=1e-10, atol=1e-14)
+
+
+@pytest.mark.parametrize("where", ["near pi", "near 0", "anywhere"])
+def test_rotation_error_is_the_axis_angle_to_1e_9(where: str) -> None:
+    """Rotations built from a known axis u and angle a (Rodrigues) give back a u
+    to 1e-9 rad, also within 1e-14..1e-4 rad of pi and of 0.  (Found by
+    hypothesis: the angle from acos of the trace and the axis taken with the
+    antisymmetric part in it were off by up to 1.8e-3 rad just below pi.)"""
+    rng = np.random.default_rng(7)
+    for _ in range(3000):
+        u = rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        d = 10.0 ** rng.uniform(-14, -4)
+        a = {"near pi": math.pi - d, "near 0": d, "anywhere": rng.uniform(0.0, math.pi)}[where]
+        E = _rodrigues(a * u)
+        assert np.allclose(rotation_error(E, np.eye(3)), a * u, rtol=0.0, atol=1e-9), (a, u)
+        assert np.allclose(rotation_error(np.eye(3), E.T), a * u, rtol=0.0, atol=1e-9), (a, u)
 
 
 @settings(max_examples=100, deadline=None)

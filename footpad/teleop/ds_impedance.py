@@ -332,24 +332,35 @@ def rotation_error(R_desired: ArrayLike, R: ArrayLike) -> NDArray[np.float64]:
 
 
 def _rotation_error3(Rd: Mat3, R: Mat3) -> Vec3:
-    """:func:`rotation_error` on rows of floats."""
+    """:func:`rotation_error` on rows of floats.
+
+    With ``E = R_d R^T = cos a I + sin a [u]x + (1 - cos a) u u^T``: the
+    antisymmetric part ``v = 2 sin a u`` and the trace ``1 + 2 cos a`` give the
+    angle by ``atan2`` (well conditioned at 0 and at pi, where ``acos`` of the
+    trace loses half the digits) and, away from pi, the axis; near pi, where
+    ``v`` vanishes, the axis comes from the symmetric part
+    ``(E + E^T)/4 + I/2 = u u^T + O((pi - a)^2)`` and its sign from ``v``."""
     # E = R_d R^T: E_ij = row i of R_d . row j of R
     E = [[a0 * b0 + a1 * b1 + a2 * b2 for b0, b1, b2 in R] for a0, a1, a2 in Rd]
-    cos = max(-1.0, min(1.0, 0.5 * ((E[0][0] + E[1][1] + E[2][2]) - 1.0)))
-    angle = math.acos(cos)
     vx, vy, vz = E[2][1] - E[1][2], E[0][2] - E[2][0], E[1][0] - E[0][1]
-    if angle < 1e-9:
+    sin = 0.5 * math.sqrt(vx * vx + vy * vy + vz * vz)
+    cos = 0.5 * ((E[0][0] + E[1][1] + E[2][2]) - 1.0)
+    angle = math.atan2(sin, cos)
+    if sin >= 1e-6:
+        k = angle / (2.0 * sin)
+        return k * vx, k * vy, k * vz
+    if cos > 0.0:  # angle below 1e-6: a u = v / 2 to within a^3 / 6
         return 0.5 * vx, 0.5 * vy, 0.5 * vz
-    if math.pi - angle < 1e-6:
-        # near pi: axis from the symmetric part
-        B = 0.5 * (np.array(E) + np.eye(3))
-        axis = np.sqrt(np.clip(np.diag(B), 0.0, None))
-        k = int(np.argmax(axis))
-        axis = B[:, k] / max(axis[k], 1e-12)
-        ex, ey, ez = (angle * axis / np.linalg.norm(axis)).tolist()
-        return ex, ey, ez
-    s2 = 2.0 * math.sin(angle)
-    return angle * vx / s2, angle * vy / s2, angle * vz / s2
+    Ea = np.array(E)
+    B = 0.25 * (Ea + Ea.T) + 0.5 * np.eye(3)
+    diag = np.sqrt(np.clip(np.diag(B), 0.0, None))
+    i = int(np.argmax(diag))
+    axis = B[:, i] / max(diag[i], 1e-12)
+    axis /= np.linalg.norm(axis)
+    if axis[0] * vx + axis[1] * vy + axis[2] * vz < 0.0:
+        axis = -axis
+    ex, ey, ez = (angle * axis).tolist()
+    return ex, ey, ez
 
 
 class DSImpedanceController:
