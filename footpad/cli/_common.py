@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import signal
+import threading
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Optional, TypeVar
+from typing import TYPE_CHECKING, Any, Callable, Iterator, Optional, TypeVar
 
 import typer
 from typer.core import TyperCommand, TyperGroup
@@ -13,6 +16,32 @@ if TYPE_CHECKING:  # pragma: no cover
     from footpad.model.spec import PlatformSpec
 
 F = TypeVar("F", bound=Callable[..., Any])
+
+
+@contextlib.contextmanager
+def ctrl_c_stops() -> Iterator[threading.Event]:
+    """Inside the block the first Ctrl-C (SIGINT) only sets the yielded
+    event: the command's loop checks it and stops at a step boundary, never
+    in the middle of a write (a recording's sample and its bookkeeping, a
+    measurement's step).  A second Ctrl-C raises :class:`KeyboardInterrupt`
+    as usual (the platforms still close: effort zero).  Outside the main
+    thread, where Python runs no signal handler, nothing changes."""
+    stop = threading.Event()
+    if threading.current_thread() is not threading.main_thread():
+        yield stop
+        return
+    old = signal.getsignal(signal.SIGINT)
+
+    def on_sigint(signum: int, frame: Any) -> None:
+        if stop.is_set():
+            raise KeyboardInterrupt
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_sigint)
+    try:
+        yield stop
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 # ---------------------------------------------------------------------------

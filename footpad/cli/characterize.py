@@ -14,7 +14,8 @@ from typing import Any, Optional
 
 import typer
 
-from footpad.cli._common import check_side, config_option, footpad_errors, require_platform, side_option, usage_error
+from footpad.cli._common import (check_side, config_option, ctrl_c_stops, footpad_errors, require_platform, side_option,
+                                 usage_error)
 
 _CONFIG_EFFECT = ("Its --side platform is used when URL is omitted, with its spec; its safety overrides are "
                   "not used: a characterization runs under its own printed limits.")
@@ -42,7 +43,6 @@ def characterize_cmd(
     side: Optional[str] = side_option(),
 ) -> None:
     """Identify a platform through its supervisor; write a report and identified.toml."""
-    import signal
 
     import footpad
     from rich.console import Console
@@ -88,14 +88,8 @@ def characterize_cmd(
             msg += "; for the transparency test rest a foot (or a fixture) on the pedal"
         if not typer.confirm(msg + ". Continue?", default=False, err=True):
             raise typer.Exit(1)
-    stop = {"flag": False}
-    old = signal.getsignal(signal.SIGINT)
-
-    def on_sigint(signum: int, frame: Any) -> None:
-        stop["flag"] = True  # the loop stops at its next step: effort zero, partial report
-
-    signal.signal(signal.SIGINT, on_sigint)
-    try:
+    # Ctrl-C: the loop stops at its next step (effort zero, partial report)
+    with ctrl_c_stops() as stop:
         with footpad.open(url, safety=safety, **({"spec": the_spec} if (spec or setup_spec is not None) else {})) as p:
             with Progress(TextColumn("[bold]characterize"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
                           TextColumn("{task.fields[detail]}"), TimeElapsedColumn(), console=console) as bar:
@@ -104,10 +98,8 @@ def characterize_cmd(
                 def progress(message: str, fraction: float) -> None:
                     bar.update(task, completed=fraction, detail=message)
 
-                result = characterize(p, chosen, config, progress=progress, should_stop=lambda: stop["flag"],
+                result = characterize(p, chosen, config, progress=progress, should_stop=stop.is_set,
                                       home=not no_home)
-    finally:
-        signal.signal(signal.SIGINT, old)
     report = write_report(result, out, figures=plot)
     typer.echo(summary(result))
     typer.echo(f"report: {report}")

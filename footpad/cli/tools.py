@@ -21,8 +21,8 @@ from typing import TYPE_CHECKING, Any, Optional
 
 import typer
 
-from footpad.cli._common import (check_side, config_option, footpad_errors, load_config, name_the_file, require_platform,
-                                 side_option, usage_error)
+from footpad.cli._common import (check_side, config_option, ctrl_c_stops, footpad_errors, load_config, name_the_file,
+                                 require_platform, side_option, usage_error)
 
 if TYPE_CHECKING:  # pragma: no cover
     from footpad.platform import Platform
@@ -383,16 +383,16 @@ def record(
                 callbacks.append(on_state)
             poll = min(1.0 / rate, min(p.period for p in platforms))
             t_end = time.monotonic() + duration
-            try:
-                while time.monotonic() < t_end:
+            # Ctrl-C stops between samples: every sample written is in the summary's span too
+            with ctrl_c_stops() as stop:
+                while time.monotonic() < t_end and not stop.is_set():
                     stepped = False
                     for pacer, cb in zip(pacers, callbacks):
                         pacer.advance(cb, sleep=False)
                         stepped |= pacer.progressed
                     if not stepped:
                         time.sleep(poll if all(pc.lockstep for pc in pacers) else 1.0 / rate)
-            except KeyboardInterrupt:
-                interrupted = True  # stop recording; the recorder and the platforms still close properly
+                interrupted = stop.is_set()  # the recorder and the platforms still close properly
             counts = dict(rec.counts)
     summary = record_summary(out, counts, spans)
     if interrupted:
