@@ -206,3 +206,12 @@ def test_unknown_unit_code_messages_list_the_units():
         decode_calinfo_reply(H("12 34 09 03 00 0F 42 40 00 0F 42 40") + bytes(12))
     with pytest.raises(ProtocolError, match=r"torque unit code 9 unknown; accepted 1..6 \(lbf-in, lbf-ft, N-m, N-mm, kgf-cm, kN-m\)"):
         decode_calinfo_reply(H("12 34 02 09 00 0F 42 40 00 0F 42 40") + bytes(12))
+
+
+def test_rendered_page_defaults_are_the_box_factory_settings() -> None:
+    """The emulated box's page, rendered with its defaults, advertises what a
+    Net F/T ships with: RDT at 7000 Hz, RDT buffer size 1 (the mutants of
+    those two defaults survived every other test)."""
+    page = render_netftapi2_xml(CalInfo())
+    assert "<comrdtrate>7000</comrdtrate><comrdtbsiz>1</comrdtbsiz>" in page
+    assert "<runstat>0x00000000</runstat>" in page and "<cfgcalsel>0</cfgcalsel>" in page
