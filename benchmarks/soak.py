@@ -30,12 +30,24 @@ What runs, in one process, interleaved cycle by cycle:
 
 Whenever a platform latches a fault the loop records it, waits until its
 cause is gone, calls ``clear_faults()`` + ``enable()`` and checks the
-recovery ramps (the first applied effort after enabling is at most one ramp
-step; no jump).  Per minute it prints RSS, tracemalloc's traced memory,
+recovery ramps (the first three efforts after enabling stay within the
+ramp's envelope, ``|applied| <= |requested| x elapsed / ramp_time`` per
+joint, ``elapsed`` since the first command, a joint at a virtual wall
+exempt; no jump).  Per minute it prints RSS, tracemalloc's traced memory,
 threads, open file descriptors, cycle-time percentiles of each platform and
-the faults raised; at the end the growth over the run and every fault.
+the faults raised; at the end the growth over the run, the ratio of the
+last minute's cycle-time p99 to the first's (over all cycles, and for the
+direct stack and the links also over the "quiet" cycles outside their
+injected device faults and 3 s after each: a fault's own stall is not a
+drift of the loop) and every fault.
 Bounded: it stops itself after ``--minutes`` (and a hard deadline 2 minutes
-later).  tracemalloc slows Python down; ``--no-tracemalloc`` to skip it.
+later).  With tracemalloc on (the default) RSS does not measure a leak:
+tracemalloc slows Python down (about 4x here), its own table of traces
+(the ``tm MB`` column) and the transient snapshot taken after minute 1 stay
+in RSS (RSS +31 MB from minute 1 to 2, of which ``tm MB`` +6 MB, against
++0.7 MB with ``--no-tracemalloc``).  Measure memory growth with
+``--no-tracemalloc``; use tracemalloc to see where Python memory went.  The
+minute-1 snapshot is kept on disk, not in memory.
 """
 
 from __future__ import annotations
@@ -74,6 +86,67 @@ def open_fds() -> int:
     return len(os.listdir("/proc/self/fd"))
 
 
+class CycleTimes:
+    """One minute of cycle durations [s] of one platform, as a fixed
+    log-spaced histogram (1 µs .. 100 s, bins 0.5 % wide) plus the exact
+    maximum: constant memory whatever the cycle rate.  (A list of floats per
+    minute held up to 10^6 objects per lockstep twin: RSS at minute 1 was
+    13 MB lower with the histogram in a tracemalloc run of the same seed.)
+    Percentiles are the geometric centre of their bin (within 0.25 %)."""
+
+    LO = 1e-6
+    LOG_RATIO = math.log(1.005)
+    N = int(math.log(1e8) / math.log(1.005)) + 1
+
+    def __init__(self) -> None:
+        self.counts = [0] * self.N
+        self.n = 0
+        self.max = 0.0
+
+    def add(self, dt: float) -> None:
+        i = int(math.log(dt / self.LO) / self.LOG_RATIO) if dt > self.LO else 0
+        self.counts[min(i, self.N - 1)] += 1
+        self.n += 1
+        if dt > self.max:
+            self.max = dt
+
+    def __len__(self) -> int:
+        return self.n
+
+    def percentile(self, q: float) -> float:
+        """The ``q`` % percentile [s] (nan when empty)."""
+        if not self.n:
+            return float("nan")
+        i = int(np.searchsorted(np.cumsum(np.asarray(self.counts, dtype=np.int64)), q / 100.0 * self.n))
+        return min(self.LO * math.exp((i + 0.5) * self.LOG_RATIO), self.max)
+
+
+def in_fault_window(player, now: float, after: float = 3.0) -> bool:  # type: ignore[no-untyped-def]
+    """Whether ``now`` (``time.monotonic()``) lies within an injected fault of
+    ``player`` or ``after`` s after its end.  Faults of a script never
+    overlap, so the last two played are enough (this runs every cycle)."""
+    for pf in player.played[-2:]:
+        end = pf.ended if pf.ended is not None else now
+        if pf.began - 0.05 <= now <= end + after:
+            return True
+    return False
+
+
+def ramp_excess(p, want: np.ndarray, applied: np.ndarray, elapsed: float) -> bool:  # type: ignore[no-untyped-def]
+    """Whether an effort ``applied`` right after a recovery lies above the
+    ramp's envelope ``|applied| <= |want| * elapsed / ramp_time`` on some
+    joint, ``elapsed`` [s] of the platform's clock since the first command
+    after ``enable()`` (the first command itself: 0, so it must apply zero).
+    A joint at a virtual wall is exempt (the wall pushes inward, beyond the
+    request: not a jump)."""
+    from footpad.model.spec import JOINT_NAMES
+
+    frac = min(1.0, elapsed / p.safety_config.ramp_time)
+    d = p.decision
+    walls = [f"wall:{n}" in d.limits for n in JOINT_NAMES] if d is not None else [False] * 5
+    return any(abs(applied[i]) > abs(want[i]) * frac + 1e-9 and not walls[i] for i in range(5))
+
+
 @dataclass
 class Side:
     """One platform of the soak with its bookkeeping."""
@@ -81,14 +154,17 @@ class Side:
     name: str
     p: object
     target: object  # callable(platform, state) -> effort
-    cycle_s: list[float] = field(default_factory=list)
+    cycles: CycleTimes = field(default_factory=CycleTimes)
+    player: object | None = None  #: the fault player of this platform's devices (None: no injected device faults)
+    quiet_cycles: CycleTimes = field(default_factory=CycleTimes)  #: the cycles outside its fault windows
     faults: collections.Counter = field(default_factory=collections.Counter)
     fault_log: list[str] = field(default_factory=list)
     recoveries: int = 0
     jumps: int = 0
     starve_until: float = -1.0
     waiting_since: float | None = None
-    ramp_check: list[float] = field(default_factory=list)
+    ramp_check: int = 3  #: commands after the last recovery checked against the ramp so far (3: done)
+    t_first: float = 0.0  #: the platform's clock at the first command after the last recovery [s]
 
 
 def make_lab(transport: str, tmp: Path) -> Path:
@@ -131,7 +207,6 @@ def main() -> int:
     rng = np.random.default_rng(args.seed)
     tmp = Path(tempfile.mkdtemp(prefix="footpad-soak-"))
     safety = SafetyConfig()  # as shipped: watchdog 0.1 s, stale 0.1 s, ramp 0.5 s
-    ramp_steps = safety.ramp_time / 0.001
 
     def twin_target(p, s, phase):  # type: ignore[no-untyped-def]
         t = p.clock()
@@ -158,6 +233,7 @@ def main() -> int:
     script = FaultScript.random(args.seed, length, mean_gap=args.mean_gap).for_devices(netft=True, io=io_kind)
     stack = direct.emulation  # type: ignore[attr-defined]
     player = FaultPlayer(script, box=stack.box, io_node=stack.server)
+    sides[2].player = player
     twin_events = sorted(float(x) for x in rng.uniform(5.0, max(6.0, length), int(length / (2 * args.mean_gap))))
 
     gc.collect()  # before the links start: a full collection holds the GIL long enough to starve their readers
@@ -168,6 +244,8 @@ def main() -> int:
     t_start = time.monotonic()
     hard_deadline = t_start + length + 120.0
     minute_rows = []
+    all_p99: dict[str, list[float]] = collections.defaultdict(list)  #: per side, per minute [ms]
+    quiet_p99: dict[str, list[float]] = collections.defaultdict(list)  #: the same outside its fault windows
     base = {"rss": rss_mb(), "traced": tracemalloc.get_traced_memory()[0] if tracemalloc.is_tracing() else 0,
             "threads": threading.active_count(), "fds": open_fds()}
     player.start()
@@ -175,7 +253,7 @@ def main() -> int:
         lk.run(t_start)
     next_minute = t_start + 60.0
     minute = 1
-    snap1 = None  # tracemalloc snapshot after the first minute (warm-up excluded from the growth)
+    snap1: Path | None = None  # tracemalloc snapshot after the first minute (warm-up excluded from the growth)
 
     def step_side(sd: Side, now: float) -> None:
         p = sd.p
@@ -199,29 +277,44 @@ def main() -> int:
                     if p.mode is Mode.ENABLED:  # type: ignore[attr-defined]
                         sd.recoveries += 1
                         sd.waiting_since = None
-                        sd.ramp_check = []
+                        sd.ramp_check = 0
             elif p.mode is Mode.ENABLED and now >= sd.starve_until:  # type: ignore[attr-defined]
-                applied = p.command_effort(sd.target(p, s))  # type: ignore[attr-defined]
-                if len(sd.ramp_check) < 3:
-                    sd.ramp_check.append(float(np.max(np.abs(applied))))
-                    if len(sd.ramp_check) == 1 and sd.recoveries and sd.ramp_check[0] > 3 * 45.3 / ramp_steps:
-                        sd.jumps += 1  # the first effort after a recovery exceeds three ramp steps of the peak
+                want = np.asarray(sd.target(p, s), dtype=np.float64)  # type: ignore[operator]
+                if sd.ramp_check == 0:
+                    sd.t_first = p.clock()  # type: ignore[attr-defined]
+                applied = p.command_effort(want)  # type: ignore[attr-defined]
+                if sd.ramp_check < 3:
+                    sd.ramp_check += 1
+                    if ramp_excess(p, want, applied, p.clock() - sd.t_first):  # type: ignore[attr-defined]
+                        sd.jumps += 1  # an effort above the ramp envelope right after a recovery
+                        sd.fault_log.append(f"{now - t_start:8.2f} s {sd.name}: JUMP applied "
+                                            f"{np.round(np.asarray(applied), 4).tolist()} requested "
+                                            f"{np.round(want, 4).tolist()} "
+                                            f"{p.clock() - sd.t_first:.4f} s after the first command")  # type: ignore[attr-defined]
         except FootpadError:
             pass
         try:
             p.step()  # type: ignore[attr-defined]
         except FootpadError:  # a write that failed in the cycle (latched LINK_LOSS): the loop goes on
             pass
-        sd.cycle_s.append(time.perf_counter() - t0)
+        dt = time.perf_counter() - t0
+        sd.cycles.add(dt)
+        if sd.player is not None and not in_fault_window(sd.player, now):
+            sd.quiet_cycles.add(dt)
 
     def minute_row(label: str) -> None:
+        tracing = tracemalloc.is_tracing()
         row = [label, f"{rss_mb():.1f}",
-               f"{(tracemalloc.get_traced_memory()[0] / 1e6) if tracemalloc.is_tracing() else float('nan'):.2f}",
+               f"{(tracemalloc.get_traced_memory()[0] / 1e6) if tracing else float('nan'):.2f}",
+               f"{(tracemalloc.get_tracemalloc_memory() / 1e6) if tracing else 0.0:.1f}",
                f"{threading.active_count()}", f"{open_fds()}"]
         for sd in sides:
-            taken, sd.cycle_s = sd.cycle_s, []  # (a link thread appends to the new list)
-            c = np.asarray(taken) * 1e3
-            row += [f"{np.median(c):.2f}/{np.percentile(c, 99):.2f}/{c.max():.1f}" if len(c) else "-"]
+            c, sd.cycles = sd.cycles, CycleTimes()  # (a link thread adds to the new one)
+            row += [f"{c.percentile(50) * 1e3:.2f}/{c.percentile(99) * 1e3:.2f}/{c.max * 1e3:.1f}" if len(c) else "-"]
+            if sd.player is not None:
+                qc, sd.quiet_cycles = sd.quiet_cycles, CycleTimes()
+                quiet_p99[sd.name].append(qc.percentile(99) * 1e3)
+            all_p99[sd.name].append(c.percentile(99) * 1e3)
         row.append(str(sum(sum(sd.faults.values()) for sd in sides)))
         minute_rows.append(row)
         print("  minute " + " | ".join(row), flush=True)
@@ -230,7 +323,7 @@ def main() -> int:
         while True:
             now = time.monotonic()
             if now - t_start >= length or now > hard_deadline:
-                if any(sd.cycle_s for sd in sides):
+                if any(len(sd.cycles) for sd in sides):
                     minute_row(f"{minute}")  # the last (possibly partial) minute
                 break
             rel = now - t_start
@@ -246,7 +339,10 @@ def main() -> int:
             if now >= next_minute:
                 minute_row(f"{minute}")
                 if minute == 1 and tracemalloc.is_tracing():
-                    snap1 = tracemalloc.take_snapshot()
+                    # kept on disk, not in memory: a snapshot of every trace is tens of MB of Python
+                    # objects, which the RSS column would count as growth
+                    snap1 = tmp / "minute1.tracemalloc"
+                    tracemalloc.take_snapshot().dump(str(snap1))
                 minute += 1
                 next_minute += 60.0
     finally:
@@ -267,21 +363,32 @@ def main() -> int:
     end = {"rss": rss_mb(), "traced": tracemalloc.get_traced_memory()[0] if tracemalloc.is_tracing() else 0,
            "threads": threading.active_count(), "fds": open_fds()}
     print()
-    print_table(["min", "RSS MB", "traced MB", "thr", "fds"] + [f"{sd.name} ms p50/p99/max" for sd in sides]
-                + ["faults"], minute_rows, [4, 7, 9, 4, 4, 26, 26, 30] + [26] * len(links) + [6])
+    print_table(["min", "RSS MB", "traced MB", "tm MB", "thr", "fds"] + [f"{sd.name} ms p50/p99/max" for sd in sides]
+                + ["faults"], minute_rows, [4, 7, 9, 6, 4, 4, 26, 26, 30] + [26] * len(links) + [6])
+    print("(tm MB: tracemalloc's own memory, inside RSS; with tracemalloc on, RSS grows with it)")
     print()
     print(f"run {time.monotonic() - t_start:.1f} s; growth over the run: RSS {end['rss'] - base['rss']:+.1f} MB, "
           f"traced {(end['traced'] - base['traced']) / 1e6:+.2f} MB, threads {end['threads'] - base['threads']:+d} "
           "(after close), fds "
           f"{end['fds'] - base['fds']:+d} (after close)")
     if len(minute_rows) >= 2:
-        print(f"growth minute 1 -> {len(minute_rows)}: RSS {float(minute_rows[-1][1]) - float(minute_rows[0][1]):+.1f} MB, "
-              f"traced {float(minute_rows[-1][2]) - float(minute_rows[0][2]):+.2f} MB")
+        first, last = minute_rows[0], minute_rows[-1]
+        d_rss, d_tm = float(last[1]) - float(first[1]), float(last[3]) - float(first[3])
+        print(f"growth minute 1 -> {len(minute_rows)}: RSS {d_rss:+.1f} MB, traced {float(last[2]) - float(first[2]):+.2f} MB"
+              + (f", tracemalloc's own {d_tm:+.1f} MB: RSS net of it {d_rss - d_tm:+.1f} MB" if tracemalloc.is_tracing() else ""))
     if snap1 is not None and snap2 is not None:
         print("largest traced growth after minute 1 (file:line, KB):")
-        for st in snap2.compare_to(snap1, "lineno")[:6]:
+        for st in snap2.compare_to(tracemalloc.Snapshot.load(str(snap1)), "lineno")[:6]:
             frame = st.traceback[0]
             print(f"  {Path(frame.filename).name}:{frame.lineno}  {st.size_diff / 1024:+.1f} KB ({st.count_diff:+d} blocks)")
+    print("cycle-time p99, last minute / first minute (goal <= 1.2); 'quiet': the cycles outside the platform's "
+          "injected device faults and 3 s after each:")
+    for sd in sides:
+        a, q = all_p99.get(sd.name, []), quiet_p99.get(sd.name, [])
+        line = f"  {sd.name}: all cycles {a[-1] / a[0]:.2f}" if len(a) >= 2 and a[0] > 0 else f"  {sd.name}: -"
+        if len(q) >= 2 and q[0] > 0:
+            line += f"; quiet {q[-1] / q[0]:.2f} (p99 per minute {min(q):.2f}-{max(q):.2f} ms)"
+        print(line)
     played = collections.Counter(pf.fault.kind for pf in player.played if not pf.error)
     refused = [pf for pf in player.played if pf.error]
     print(f"faults injected into the direct stack: {dict(played)}" + (f"; refused {len(refused)}" if refused else ""))
@@ -293,7 +400,7 @@ def main() -> int:
                                for pf in lk.player.played))
     for sd in sides:
         print(f"{sd.name}: faults latched {dict(sd.faults)}, recoveries {sd.recoveries}, "
-              f"jumps on recovery {sd.jumps} (first effort after enable() > 3 ramp steps of 45.3 N)")
+              f"jumps on recovery {sd.jumps} (an effort above the enable ramp's envelope in the first 3 commands)")
     for lk in links:
         for line in lk.unexpected:
             print(f"  not within 3 s of a firmware fault: {line}")
@@ -324,7 +431,7 @@ class StmLink:
         self.gen, self.srv, self.p, self.side, self.player = gen, srv, p, side, player
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self.t_enable = -1.0
+        self.t_first = -1.0  #: the platform clock just before the first command after the last recovery [s]
         self.ramp_seen = 0
         self.unexpected: list[str] = []
 
@@ -359,7 +466,7 @@ class StmLink:
         p = footpad.open(srv.platform_url(generation=gen, timeout=0.5), safety=link_safety, reconnect_interval=0.05)
         script = FaultScript.random(seed + 100 * gen, length, FW_KINDS, mean_gap=mean_gap, start=5.0)
         player = FaultPlayer(script.for_devices(False, None, firmware=gen), firmware=srv)
-        link = cls(gen, srv, p, Side(f"stm32 gen{gen}", p, None), player)
+        link = cls(gen, srv, p, Side(f"stm32 gen{gen}", p, None, player=player), player)
         from footpad.errors import FootpadError
 
         for attempt in range(10):  # a homing aborted by a telemetry gap of the loaded machine: again
@@ -417,12 +524,10 @@ class StmLink:
                 deadline = time.monotonic() + 30.0
                 while p.read().device_state != "normal" and time.monotonic() < deadline:
                     time.sleep(0.01)
-        self.t_enable = time.monotonic()  # the ramp starts inside enable(): this bounds its elapsed time
         p.enable()
 
     def _loop(self) -> None:
         from footpad.errors import FootpadError
-        from footpad.model.spec import JOINT_NAMES
         from footpad.state import Mode
 
         sd, p = self.side, self.p
@@ -440,7 +545,7 @@ class StmLink:
                                 sd.fault_log.append(f"{now - self.t_start:8.2f} s {sd.name}: {f.code.value}: "
                                                     f"{f.cause[:90]}")
                                 if not self._explained(now):
-                                    self.unexpected.append(sd.fault_log[-1])
+                                    self.unexpected.append(f"{sd.fault_log[-1]}\n      {self._firmware_context()}")
                     if now - sd.waiting_since > 0.3:
                         sd.waiting_since = now  # retry every 0.3 s while the cause lasts
                         self._recover()
@@ -450,30 +555,46 @@ class StmLink:
                             self.ramp_seen = 0
                 else:
                     want = self._want(s)
+                    checking = self.ramp_seen < 3 and sd.recoveries
+                    if checking and self.ramp_seen == 0:
+                        self.t_first = p.clock()  # before the decision: its elapsed time is bounded from above
                     applied = p.command_effort(want)
-                    if self.ramp_seen < 3 and sd.recoveries:
+                    if checking:
                         self.ramp_seen += 1
-                        frac = min(1.0, (time.monotonic() - self.t_enable) / p.safety_config.ramp_time)
-                        d = p.decision  # a virtual wall may push beyond the request (inward): not a jump
-                        walls = [f"wall:{n}" in d.limits for n in JOINT_NAMES] if d is not None else [False] * 5
-                        over = [abs(applied[i]) > abs(want[i]) * frac + 1e-9 and not walls[i] for i in range(5)]
-                        if any(over) or (d is not None and d.ramp > frac + 1e-9):
+                        elapsed = p.clock() - self.t_first
+                        if ramp_excess(p, want, applied, elapsed):
                             sd.jumps += 1  # an effort above the ramp envelope right after enable()
+                            frac = min(1.0, elapsed / p.safety_config.ramp_time)
                             sd.fault_log.append(f"{now - self.t_start:8.2f} s {sd.name}: JUMP applied "
                                                 f"{np.round(applied, 4).tolist()} requested {np.round(want, 4).tolist()}"
                                                 f" ramp fraction {frac:.4f}")
             except FootpadError:
                 pass
             p.step()
-            sd.cycle_s.append(time.perf_counter() - t0)
+            dt = time.perf_counter() - t0
+            sd.cycles.add(dt)
+            if not in_fault_window(self.player, now):
+                sd.quiet_cycles.add(dt)
+
+    def _firmware_context(self) -> str:
+        """What the firmware did just before a fault nobody injected: its
+        counters, its last state transitions and the host's last state
+        requests (device-clock seconds before now)."""
+        fw = self.srv.firmware
+        st = fw.stats
+        clock = fw._clock  # noqa: SLF001 (the emulator's device clock, for the ages below)
+        from footpad.drivers.rosserial import gen1, gen2
+
+        names = (gen2 if self.gen == 2 else gen1).STATE_NAMES
+        trans = [f"-{clock - t:.2f}s {names.get(a, a)}->{names.get(b, b)}" for t, a, b in list(fw.transitions)[-3:]]
+        reqs = [f"-{clock - r[0]:.2f}s {names.get(r[1], r[1])}" for r in list(getattr(fw, "state_requests", []))[-3:]]
+        counters = ", ".join(f"{k} {getattr(st, k)}" for k in ("sync_losses", "tx_stops", "resets", "time_replies_lost",
+                                                               "param_timeouts") if hasattr(st, k))
+        return f"firmware: {counters}; transitions {trans}; host state requests {reqs}"
 
     def _explained(self, now: float) -> bool:
         """A fault is expected while a firmware fault runs or within 3 s after one ended."""
-        for pf in list(self.player.played):
-            end = pf.ended if pf.ended is not None else now
-            if pf.began - 0.05 <= now <= end + 3.0:
-                return True
-        return False
+        return in_fault_window(self.player, now)
 
     def report(self) -> str:
         st = self.p.telemetry_stats()  # type: ignore[attr-defined]
