@@ -125,7 +125,8 @@ def test_emergency_on_exception(firmware2) -> None:
         with pytest.raises(RuntimeError):
             with _open(srv):
                 raise RuntimeError("user code failed")
-        _wait(lambda: fw.state_requests and fw.state_requests[-1][1] == EMERGENCY)
+        # the request is recorded when it arrives and takes effect at the end of the firmware's next step
+        _wait(lambda: fw.state_requests and fw.state_requests[-1][1] == EMERGENCY and fw.state == EMERGENCY)
         assert fw.state == EMERGENCY and fw.last_input.effort == (0.0,) * 5
 
 

@@ -31,12 +31,12 @@ Rules, in order (units SI, joint order ``d1, d2, theta, phi, psi``):
    ``thermal_taper`` of the budget the limit tapers smoothly down to the
    continuous rating, so the budget is never exceeded for cycles shorter
    than ``thermal_taper x peak_duration``.
-5. After (re-)entering an effort mode the result is scaled by a ramp
-   ``0 -> 1`` over ``ramp_time``, timed from the session's first command
-   when nothing non-zero was applied before it (a first command that comes
-   seconds after ``enable()`` still ramps from zero), else from the entry
-   (a wall already pushing keeps ramping, without a step back to zero):
-   re-enabling never produces a jump.
+5. After (re-)entering an effort mode the effort ramps in ``0 -> 1`` over
+   ``ramp_time``: what the request adds ramps from the session's first
+   command (a first command that comes seconds after ``enable()`` still
+   starts from zero), the walls' own push from the entry (a wall pushing
+   before that command goes on without a step): re-enabling never produces
+   a jump.
 
 The supervisor assumes what it decides is applied until the next decision
 (sample and hold) and charges the thermal budget accordingly.
@@ -57,6 +57,7 @@ from footpad.safety.config import SafetyConfig, Vec5
 from footpad.state import Fault, FaultCode, Mode, PlatformState
 
 EFFORT_MODES = frozenset((Mode.ENABLED, Mode.HOMING, Mode.CENTERING))
+_ZEROS = [0.0] * N_JOINTS  # a zero request (read only)
 
 
 @dataclass(frozen=True)
@@ -181,8 +182,8 @@ class Supervisor:
         self._t_wd = 0.0  # watchdog reference: last command or entry into an effort mode
         self._t_seq = 0.0  # last time a new telemetry sample was seen
         self._seq: int | None = None
-        self._t_enter = 0.0  # the ramp's start: entry into the effort mode, or its first command
-        self._quiet_session = True  # nothing non-zero applied since the entry
+        self._t_enter = 0.0  # entry into the effort mode: the walls' ramp starts here
+        self._t_cmd = 0.0  # the session's first command: the request's ramp starts here
         self._was_effort_mode = False
         self._armed = False
         self._latched: list[Fault] = []
@@ -270,8 +271,8 @@ class Supervisor:
         if req is not None:
             # after the watchdog check: a command arriving later than one period
             # after the previous one trips it too (no cycle saw the gap otherwise)
-            if effort_mode and not self._armed and self._quiet_session:
-                self._t_enter = t  # the session's first command: the ramp starts here
+            if effort_mode and not self._armed:
+                self._t_cmd = t  # the session's first command: the request's ramp starts here
             self._req = req
             self._t_wd = t
             self._armed = effort_mode
@@ -294,10 +295,8 @@ class Supervisor:
             out = [0.0] * N_JOINTS
             limits.append("not_homed")
         else:
-            out = self._shape(mode is Mode.HOMING, q, dq, limits)
-            ramp = self._ramp(t, out, limits)
-            if self._quiet_session and any(out):
-                self._quiet_session = False
+            out = self._shape(mode is Mode.HOMING, q, dq, limits, self._req)
+            ramp = self._ramp(t, out, mode is Mode.HOMING, q, dq, limits)
         self._applied = out
         decision = Decision(t, np.array(out), np.array(self._req), tuple(limits), tuple(self._latched), new, braking, ramp)
         self._last = decision
@@ -358,7 +357,6 @@ class Supervisor:
                 self._req = [0.0] * N_JOINTS
             self._armed = False  # the watchdog arms with the first command of this session
             self._t_enter = self._t_wd = self._t_seq = t
-            self._quiet_session = True
             self._seq = seq
         self._was_effort_mode = effort_mode
         if seq != self._seq:
@@ -406,12 +404,13 @@ class Supervisor:
                 braking = True
         return out, braking
 
-    def _shape(self, homing: bool, q: list[float], dq: list[float], limits: list[str]) -> list[float]:
-        """The held request through walls (not while homing), the homing bound and the thermal/peak limit."""
+    def _shape(self, homing: bool, q: list[float], dq: list[float], limits: list[str],
+               req: list[float]) -> list[float]:
+        """The request ``req`` through walls (not while homing), the homing bound and the thermal/peak limit."""
         out = [0.0] * N_JOINTS
         hb = self.limits.homing_effort
         for i in self._act:
-            u = self._req[i]
+            u = req[i]
             if not homing and self._walls_on[i]:
                 u = self._wall(i, u, q[i], dq[i], limits)
             if homing and abs(u) > hb[i]:
@@ -445,19 +444,33 @@ class Supervisor:
         limits.append("wall:" + JOINT_NAMES[i])
         return u
 
-    def _ramp(self, t: float, out: list[float], limits: list[str]) -> float:
-        """Scale ``out`` in place by the ramp ``0 -> 1`` over ``ramp_time`` after entering an effort mode."""
+    def _ramp(self, t: float, out: list[float], homing: bool, q: list[float], dq: list[float],
+              limits: list[str]) -> float:
+        """Ramp ``out`` (the shaped request, in place) in after entering an
+        effort mode: ``out = W r_enter + (out - W) r_cmd`` with ``W`` the walls'
+        push alone (the same shaping of a zero request), ``r_enter`` the ramp
+        ``0 -> 1`` over ``ramp_time`` since the entry and ``r_cmd`` since the
+        session's first command (0 before it).  ``|out|`` stays within the
+        limit (``r_cmd <= r_enter <= 1``); without a wall it is the shaped
+        request times ``r_cmd``.  Returns ``r_cmd``."""
         rt = self.limits.ramp_time
         if rt <= 0.0:
             return 1.0
-        ramp = (t - self._t_enter) / rt
-        if ramp >= 1.0:
+        r_cmd = (t - self._t_cmd) / rt if self._armed else 0.0
+        if r_cmd >= 1.0:
             return 1.0
-        ramp = max(0.0, ramp)
+        r_cmd = max(0.0, r_cmd)
+        r_enter = min(1.0, max(0.0, (t - self._t_enter) / rt))
+        walls = None
+        for x in limits:
+            if x.startswith("wall:"):
+                walls = self._shape(homing, q, dq, [], _ZEROS)
+                break
         for i in self._act:
-            out[i] *= ramp
+            w = walls[i] if walls is not None else 0.0
+            out[i] = w * r_enter + (out[i] - w) * r_cmd
         limits.append("ramp")
-        return ramp
+        return r_cmd
 
     def _thermal_limit(self, i: int) -> float:
         """The effort bound joint ``i``'s thermal budget allows now: the peak
