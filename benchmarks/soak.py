@@ -138,11 +138,15 @@ def ramp_excess(p, want: np.ndarray, applied: np.ndarray, elapsed: float) -> boo
     joint, ``elapsed`` [s] of the platform's clock since the first command
     after ``enable()`` (the first command itself: 0, so it must apply zero).
     A joint at a virtual wall is exempt (the wall pushes inward, beyond the
-    request: not a jump)."""
+    request: not a jump), and so is a decision that latched a fault (its
+    effort is zero or the velocity brake: the fault's response, not the
+    ramp's)."""
     from footpad.model.spec import JOINT_NAMES
 
     frac = min(1.0, elapsed / p.safety_config.ramp_time)
     d = p.decision
+    if d is not None and "fault" in d.limits:
+        return False
     walls = [f"wall:{n}" in d.limits for n in JOINT_NAMES] if d is not None else [False] * 5
     return any(abs(applied[i]) > abs(want[i]) * frac + 1e-9 and not walls[i] for i in range(5))
 
