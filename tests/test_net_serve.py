@@ -516,7 +516,8 @@ def test_remote_force_cannot_go_around_the_supervisor(peer_script: Path) -> None
     with served("sim://right?homed=1") as (p, server):
         p.enable()
         rec = PlantRecorder(p)
-        peer = Peer(peer_script, "sendforce", "/footpad/right", "0,1000,0", "40")
+        # 400 samples, 2 ms apart: longer than the enable ramp, which starts at the session's first command
+        peer = Peer(peer_script, "sendforce", "/footpad/right", "0,1000,0", "400")
         run_until(server, peer.poll_line, 30, "1000 N sent")
         for _ in range(100):
             server.step()
@@ -567,7 +568,9 @@ def test_malformed_and_out_of_range_samples_are_counted_and_refused(peer_script:
     efforts = np.array(rec.efforts)
     assert np.all(np.isfinite(efforts))
     assert np.abs(efforts[:, 1:]).max() < 5.0 and np.abs(efforts[:, 0]).max() <= 0.5 + 1e-12  # nothing but 0.5
-    assert np.abs(efforts[:, 0]).max() > 0.05  # ...which did arrive
+    # ...which did arrive: the session's first command, so it ramps in from 0 (0.5 N / ramp_time); how far
+    # it got depends on how many cycles ran before the stale-command timeout took it back
+    assert np.abs(efforts[:, 0]).max() > 0.0
 
 
 def test_stale_ramp_is_pure_and_reaches_zero() -> None:
