@@ -254,22 +254,25 @@ def test_a_late_first_command_still_ramps_from_zero():
 
 
 def test_a_wall_already_pushing_keeps_its_ramp_at_the_first_command():
-    """enable() inside d2's upper wall margin: the wall pushes inward, ramped
-    from the entry.  The session's first command, 0.1 s later, neither steps
-    the wall's push back to zero nor applies the request at the wall's ramp
-    fraction: the request's part ramps from that command."""
+    """enable() inside d2's upper wall margin (at t = 5 s of the platform's
+    clock): the wall pushes inward, ramped from the entry.  The session's
+    first command, 0.1 s later, neither steps the wall's push back to zero
+    nor applies the request at the wall's ramp fraction: the request's part
+    ramps from that command."""
     sup = Supervisor(SPEC, SafetyConfig(ramp_time=0.2, watchdog_period=None, stale_period=None))
     q = (LO + HI) / 2
     q[1] = HI[1] - 0.5 * MARGIN[1]
-    efforts = [sup.tick(k * 0.001, _enabled(k * 0.001, k, q)).effort[1] for k in range(101)]
+    t0 = 5.0
+    efforts = [sup.tick(t0 + k * 0.001, _enabled(t0 + k * 0.001, k, q)).effort[1] for k in range(101)]
     assert efforts[0] == 0.0 and efforts[-1] < 0.0  # inward, ramping
     wall = efforts[-1] / 0.5  # the full push at this q (the ramp was at 0.5)
+    assert efforts[50] == pytest.approx(wall * 0.25)
     r = np.array([0.0, -4.0, 0.0, 0.0, 0.0])  # inward: not faded
-    first = sup.update(0.101, _enabled(0.101, 101, q), r).effort[1]
+    first = sup.update(t0 + 0.101, _enabled(t0 + 0.101, 101, q), r).effort[1]
     assert first == pytest.approx(wall * 0.505)  # the wall's ramp goes on, the request's starts at 0
-    later = sup.update(0.151, _enabled(0.151, 102, q), r).effort[1]
+    later = sup.update(t0 + 0.151, _enabled(t0 + 0.151, 102, q), r).effort[1]
     assert later == pytest.approx(wall * 0.755 + (-4.0) * 0.25)
-    done = sup.update(0.301, _enabled(0.301, 103, q), r).effort[1]
+    done = sup.update(t0 + 0.301, _enabled(t0 + 0.301, 103, q), r).effort[1]
     assert done == pytest.approx(wall - 4.0)
 
 
