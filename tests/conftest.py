@@ -25,6 +25,22 @@ import pytest  # noqa: E402
 
 from footpad.safety import SafetyConfig  # noqa: E402
 
+def numeric_jacobian(q: Any, spec: Any) -> Any:
+    """The (3, 5) tip Jacobian of ``spec`` at ``q`` [m/m, m/rad] by central
+    differences of the tip position: independent of ``kinematics.jacobian``."""
+    import numpy as np
+
+    from footpad.model import kinematics
+
+    J = np.zeros((3, 5))
+    h = 1e-6
+    for i in range(5):
+        dq = np.zeros(5)
+        dq[i] = h
+        J[:, i] = (kinematics.tip_position(q + dq, spec) - kinematics.tip_position(q - dq, spec)) / (2 * h)
+    return J
+
+
 #: DDS domain ids the tests use (a domain's ports: 7400 + 250 * id, so at most 232)
 _DDS_DOMAINS = range(100, 233)
 

@@ -12,9 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import footpad
-from conftest import LENIENT
+from conftest import LENIENT, numeric_jacobian
 from footpad.procedures.control import procedure
-from footpad.model import kinematics
 from footpad.errors import CommandError, FaultError, NotHomedError, StateError
 from footpad.platform import Platform
 from footpad.model.spec import PlatformSpec
@@ -151,17 +150,6 @@ def test_procedure_modes_allow_effort_before_homing():
             pass
 
 
-def numeric_jacobian(q: np.ndarray) -> np.ndarray:
-    """Central differences of eq. (4): independent of kinematics.jacobian."""
-    J = np.zeros((3, 5))
-    h = 1e-6
-    for i in range(5):
-        dq = np.zeros(5)
-        dq[i] = h
-        J[:, i] = (kinematics.tip_position(q + dq, RIGHT) - kinematics.tip_position(q - dq, RIGHT)) / (2 * h)
-    return J
-
-
 @settings(max_examples=30, deadline=None)
 @given(st.lists(st.floats(-20, 20), min_size=3, max_size=3), st.floats(-0.5, 0.5))
 def test_force_to_effort_is_jacobian_transpose(F, theta_torque):
@@ -169,7 +157,7 @@ def test_force_to_effort_is_jacobian_transpose(F, theta_torque):
     q = np.array([0.03, -0.02, 0.4, 0.1, -0.3])
     F = np.array(F)
     tau = p.force_to_effort(F, torque=[theta_torque, 0, 0], gravity=False, q=q)
-    expected = numeric_jacobian(q).T @ F
+    expected = numeric_jacobian(q, RIGHT).T @ F
     expected[2] += theta_torque
     expected[3:] = 0.0  # passive joints get nothing
     assert np.allclose(tau, expected, atol=1e-5)

@@ -15,7 +15,7 @@ import re
 import numpy as np
 import pytest
 
-from conftest import LENIENT
+from conftest import LENIENT, numeric_jacobian
 from footpad.errors import CommandError, FaultError, StateError
 from footpad.model import kinematics
 from footpad.model.spec import PlatformSpec
@@ -48,17 +48,6 @@ class Recorder(Platform):
 
     def _close_device(self) -> None:
         pass
-
-
-def numeric_jacobian(q: np.ndarray, spec: PlatformSpec) -> np.ndarray:
-    """Central differences of the tip position: independent of kinematics.jacobian."""
-    J = np.zeros((3, 5))
-    h = 1e-6
-    for i in range(5):
-        dq = np.zeros(5)
-        dq[i] = h
-        J[:, i] = (kinematics.tip_position(q + dq, spec) - kinematics.tip_position(q - dq, spec)) / (2 * h)
-    return J
 
 
 def actuated_only(tau: np.ndarray, spec: PlatformSpec) -> np.ndarray:
