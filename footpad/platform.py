@@ -103,8 +103,9 @@ class Platform(abc.ABC):
     #: what this backend supports (override in subclasses)
     capabilities: Capabilities = Capabilities()
     #: True for a backend whose plant moves only inside its own ``step()``
-    #: (the lockstep twin): the decision on a new sample may wait for the
-    #: first command on it or, if none comes, for :meth:`_decide_pending`,
+    #: (the lockstep twin) and whose readings report no device fault: the
+    #: reading and the decision of a new sample may wait for the first
+    #: read or command on it or, if none comes, for :meth:`_decide_pending`,
     #: which the backend calls before its plant moves again
     _defers_ticks: bool = False
 
@@ -128,6 +129,7 @@ class Platform(abc.ABC):
         self._written: list[float] = list(_ZEROS)  # the last effort written, as floats
         self._decision: Decision | None = None
         self._undecided = False  # a sample was ingested and its decision waits (see _defers_ticks)
+        self._sample_waiting = False  # a deferred cycle's sample is not read yet (see _cycle)
         self._procedure: object | None = None  # the running procedure's token
         self._actuated_idx = tuple(i for i in range(N_JOINTS) if spec.joints.actuated[i])
         self._passive_idx = tuple(i for i in range(N_JOINTS) if not spec.joints.actuated[i])
@@ -391,8 +393,8 @@ class Platform(abc.ABC):
             if self.closed or self._mode is Mode.FAULTED:
                 return
             if enable:
-                missing = [JOINT_NAMES[i] for i in self._actuated_idx
-                           if self._newest is not None and not self._newest.homed[i]]
+                self._ensure_sample()
+                missing = [JOINT_NAMES[i] for i in self._actuated_idx if not self._newest_lists[2][i]]
                 if not missing and not self._supervisor.faults:
                     self._mode = Mode.ENABLED
                     self._decide(None)
@@ -438,8 +440,13 @@ class Platform(abc.ABC):
     def _read_locked(self) -> PlatformState:
         dev = self._read_device()
         if dev.fresh or self._newest is None:
+            waiting = self._sample_waiting
             self._ingest(dev)
-            self._decide(None)
+            if waiting:  # a deferred cycle's sample (see _cycle): its decision still waits
+                self._undecided = True
+                self._check_pending()
+            else:
+                self._decide(None)
         else:
             self._take_faults(dev)  # a repeated sample can still carry a fault (a link that just failed)
             if self._undecided:
@@ -455,6 +462,7 @@ class Platform(abc.ABC):
 
     def _ingest(self, dev: DeviceReading) -> None:
         """Take a new device sample: the sample counter, its faults."""
+        self._sample_waiting = False
         self._seq += 1
         self._newest = dev
         # the supervisor's inputs as plain lists, converted once per sample
@@ -557,9 +565,10 @@ class Platform(abc.ABC):
         """The joint effort :meth:`command_force` would request (nothing sent)."""
         F = validate_vector(force, 3, "force")
         if q is None:
-            if self._newest is None:
-                self.read()
-            qv = np.array(self._newest_lists[0])  # the supervisor's copy: a state's q the user changed is not it
+            with self._lock:
+                self._check_open()
+                self._ensure_sample()
+                qv = np.array(self._newest_lists[0])  # the supervisor's copy: a state's q the user changed is not it
         else:
             qv = validate_vector(q, N_JOINTS, "q")
         tau = kinematics.jacobian(qv, self.spec).T @ F
@@ -611,7 +620,7 @@ class Platform(abc.ABC):
         if self.closed:
             return
         self._undecided = False
-        if self._newest is None:
+        if self._sample_waiting or self._newest is None:
             self._ingest(self._read_device())
         q, dq, homed = self._newest_lists
         d = self._supervisor.decide(self.clock(), self._mode, self._seq, q, dq, homed, (), req)
@@ -659,16 +668,18 @@ class Platform(abc.ABC):
         command on the sample makes it, or else :meth:`_decide_pending`
         before the plant moves again -- one decision per cycle instead of
         two, and the plant integrates exactly the effort it would otherwise.
-        A :meth:`read` in between runs the sample's latching checks, so the
-        state it returns shows the sample's faults."""
+        The sample itself waits too: it is read from the device once, by
+        whichever needs it first (a :meth:`read`, a command, the decision
+        before the next step), not twice.  A :meth:`read` in between runs the
+        sample's latching checks, so the state it returns shows the sample's faults."""
         with self._lock:
             if self.closed:
                 return
+            if self._defers_ticks and not self._hooks:
+                self._sample_waiting = True
+                return
             dev = self._read_device()
             self._ingest(dev)
-            if self._defers_ticks and not self._hooks:
-                self._undecided = True
-                return
             self._decide(None)
             if not self._hooks:
                 return
@@ -680,8 +691,16 @@ class Platform(abc.ABC):
         """Make the decision a deferred sample still waits for (a backend
         that :attr:`_defers_ticks` calls this, under the lock, before its
         plant moves)."""
-        if self._undecided:
+        if self._undecided or self._sample_waiting:
             self._decide(None)
+
+    def _ensure_sample(self) -> None:
+        """The newest sample ingested (a deferred cycle's waiting sample, or a
+        first reading), under the lock: before anything reads :attr:`_newest`."""
+        if self._sample_waiting or self._newest is None:
+            self._ingest(self._read_device())
+            self._undecided = True
+            self._check_pending()
 
     def step(self) -> None:
         """Wait for the next control period (wall clock).  Lockstep backends

@@ -54,7 +54,12 @@ def test_the_plant_integrates_the_same_efforts_as_deciding_on_every_sample(cycle
                 if command and p.mode is Mode.ENABLED:
                     applied = p.command_effort([a, b, c, 0.0, 0.0]).tolist()
                 p.step()
-                outs.append((applied, None if state is None else (state.mode, [f.code for f in state.faults]),
+                # the state read (not its effort: the twin applies now what the last decision wrote;
+                # the reference already decided on this sample, the deferred one decides at the command)
+                seen = None if state is None else (state.mode, [f.code for f in state.faults], state.seq,
+                                                    state.q.tolist(), state.dq.tolist(), state.wrench.tolist(),
+                                                    state.tip.tolist())
+                outs.append((applied, seen,
                              p.twin.q.tolist(), p.twin.dq.tolist(), p.mode, [f.code for f in p.faults]))
             assert outs[0] == outs[1]
         # the held request and the walls: a last stretch without commands until the watchdog trips
@@ -91,7 +96,7 @@ def test_the_pending_decision_is_made_before_the_physics_moves() -> None:
         p.enable()
         p.command_effort([2.0, 0.0, 0.0, 0.0, 0.0])
         p.step()
-        assert p._undecided  # the sample waits for a command or the next step
+        assert p._sample_waiting  # the sample waits for a read, a command or the next step
         t_sample = p.clock()
         assert p.decision is not None and p.decision.t < t_sample
         p.step()  # decides on the waiting sample first, then moves the plant
@@ -109,3 +114,34 @@ def test_a_platform_with_a_cycle_hook_decides_on_every_sample_at_once() -> None:
             assert not p._undecided
             assert p.decision is not None and p.decision.t == p.clock()
         assert seen == pytest.approx([0.001 * k + seen[0] for k in range(3)])
+
+
+def test_each_sample_is_read_from_the_device_once() -> None:
+    """The deferred cycle reads its sample when it is first needed: one device read per
+    cycle of ``read / command / step`` (the reference reads twice), the same sample values
+    (the effort differs while it ramps: the reference decided at the step, the deferred
+    platform at the command)."""
+    deferred, reference = _pair()
+    counts = {}
+    with deferred, reference:
+        for name, p in (("deferred", deferred), ("reference", reference)):
+            inner = p._read_device
+            calls = [0]
+
+            def counting(inner: Any = inner, calls: list[int] = calls) -> Any:
+                calls[0] += 1
+                return inner()
+
+            p._read_device = counting  # type: ignore[method-assign]
+            p.enable()
+            calls[0] = 0
+            states = []
+            for k in range(50):
+                s = p.read()
+                states.append((s.seq, s.q.tolist(), s.dq.tolist(), s.wrench.tolist(), s.tip.tolist()))
+                p.command_effort([0.5 * np.sin(0.1 * k), 0.0, 0.0, 0.0, 0.0])
+                p.step()
+            counts[name] = (calls[0], states)
+        assert counts["deferred"][0] == 50
+        assert counts["reference"][0] == 100
+        assert counts["deferred"][1] == counts["reference"][1]
