@@ -18,6 +18,7 @@ def test_a_stale_twin_cache_is_caught() -> None:
         p.foot.push([0.0, 0.0, -3.0])
         p.step()
         p.read()  # fills the wrench and switch caches for this physics step
+        p.twin.true_wrench()  # and the true wrench's
         version, w = p.twin._true_cache
         p.twin._true_cache = (version, w + 1.0)  # what a missed invalidation would leave behind
         with pytest.raises(AssertionError, match="stale cache Twin._true"):

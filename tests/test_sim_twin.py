@@ -315,6 +315,34 @@ def test_foot_force_acts_at_the_tip_and_is_what_the_ft_reads():
         assert np.allclose(tw.wrench(), 0.0)
 
 
+def test_an_offset_sensor_reads_the_tip_force_with_its_lever_arm():
+    """With the F/T origin offset from the tip (``force_sensor.offset`` ``o`` in Sigma_7),
+    the sensor reads the tip's force and the ankle couple plus ``r x F``, ``r = -R o``
+    from the sensor origin to the tip, ``R`` the tip frame's rotation (its quaternion
+    and numpy's cross product here, pybullet's matrix and plain floats inside the twin)."""
+    offset = (0.012, -0.025, 0.031)
+    spec = dataclasses.replace(RIGHT, force_sensor=dataclasses.replace(RIGHT.force_sensor, offset=offset))
+    with Twin(spec) as tw:
+        tw.reset(np.array([0.01, -0.02, 0.25, 0.12, -0.08]))
+        tw.foot.push([0.4, -0.7, -3.0])
+        for _ in range(150):
+            tw.step()
+        # the tip frame's rotation when the foot's force was applied (the start of the last step)
+        x, y, z, w = tw._foot_quat
+        R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        _, R_now = tw.tip_pose()
+        assert np.abs(R - R_now).max() < 1e-3  # one step apart
+        F = np.array(tw._foot_force)
+        r = -(R @ np.array(offset))
+        expected = np.concatenate([F, np.cross(r, F) + np.array(tw.ankle_couple())])
+        assert np.abs(np.cross(r, F)).max() > 0.01  # the lever arm matters here
+        np.testing.assert_allclose(tw.true_wrench(), expected, rtol=0, atol=1e-8)  # pybullet: a float32 matrix
+        res = np.array(spec.force_sensor.resolution)
+        assert np.all(np.abs(tw.wrench() - expected) <= 0.5 * res + 1e-12)
+
+
 def test_foot_tracks_a_scripted_target():
     with Twin(RIGHT, foot=FootParams(leg_stiffness=600.0)) as tw:
         tw.reset(np.array([0.0, 0.0, 0.3, 0.0, 0.0]))

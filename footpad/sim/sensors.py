@@ -171,6 +171,11 @@ class ForceTorqueSensor:
         self._inv_l = [1.0 / r if r > 0 else 0.0 for r in self._res_l]
         self._fs_l = self.full_scale.tolist()
         self._bias_l = self._bias.tolist()
+        self._channels = self._plan_channels()
+
+    def _plan_channels(self) -> list[tuple[float, float, float, float]]:
+        """Per channel ``(bias, resolution, 1 / resolution or 0, full scale)``, for :meth:`measure`."""
+        return list(zip(self._bias_l, self._res_l, self._inv_l, self._fs_l))
 
     @property
     def bias(self) -> NDArray[np.float64]:
@@ -181,6 +186,7 @@ class ForceTorqueSensor:
     def bias(self, value: ArrayLike) -> None:
         self._bias = _vec6(value, "bias")
         self._bias_l = self._bias.tolist()
+        self._channels = self._plan_channels()
         self.version += 1
 
     @property
@@ -191,11 +197,13 @@ class ForceTorqueSensor:
     def measure(self, true: ArrayLike) -> NDArray[np.float64]:
         """One reading for the true wrench ``true`` (6,) [N, Nm] (numpy half-to-even
         rounding to the resolution; plain-float arithmetic, it runs every period)."""
-        vals = np.asarray(true, dtype=float).tolist() if not isinstance(true, (list, tuple)) else true
+        vals = true if type(true) is tuple or type(true) is list else np.asarray(true, dtype=float).ravel().tolist()
+        if len(vals) != 6:
+            raise CommandError(f"F/T measure: expected a wrench of 6 numbers, got {len(vals)}")
         noise = (self.rng.standard_normal(6) * self.noise_std).tolist() if self._noisy else _ZEROS6
         out = []
         sat = False
-        for x, b, e, r, inv, fs in zip(vals, self._bias_l, noise, self._res_l, self._inv_l, self._fs_l):
+        for x, e, (b, r, inv, fs) in zip(vals, noise, self._channels):
             y = x + b + e
             if r > 0.0:
                 y = round(y * inv) * r

@@ -78,6 +78,8 @@ from footpad.sim.sensors import ForceTorqueSensor
 RESET_TOLERANCE = 1e-3
 """How far [m or rad] beyond a hard stop :meth:`Twin.reset` accepts a joint (a stop under load)."""
 
+_ZERO_WRENCH = (0.0,) * 6
+
 SWITCH_TOLERANCE = 1e-6
 """A limit switch closes this close [m or rad] to its nominal position (numerical slack of the stop)."""
 
@@ -157,6 +159,7 @@ class Twin:
         self._sw_pos = np.asarray(hm.switch_position, dtype=float)
         self._ft_offset = np.asarray(s.force_sensor.offset, dtype=float)
         self._has_ft_offset = bool(np.any(self._ft_offset))
+        self._ft_offset_l = tuple(self._ft_offset.tolist())
 
         self._max_l: list[float] = self._max.tolist()
         self._friction_l: list[float] = self._friction.tolist()
@@ -414,15 +417,25 @@ class Twin:
 
     def _true_now(self) -> NDArray[np.float64]:
         """The true wrench (6,) computed from the last physics step (no cache)."""
+        return np.array(self._true_values())
+
+    def _true_values(self) -> tuple[float, ...]:
+        """The true wrench as 6 floats ``(Fx, Fy, Fz, Tx, Ty, Tz)`` [N, Nm] at
+        the sensor origin, Sigma_0, from the last physics step: the foot's force
+        ``f`` at the tip and the ankle's couple, plus ``r x f`` with ``r`` from the
+        sensor origin to the tip (``-R o``, ``o`` the sensor offset in Sigma_7)."""
         if not self._wrench_active:
-            return np.zeros(6)
-        couple = self.ankle_couple()
+            return _ZERO_WRENCH
+        tx, ty, tz = self.ankle_couple()
+        fx, fy, fz = self._foot_force
         if not self._has_ft_offset:
-            return np.array((*self._foot_force, *couple))
-        f = np.array(self._foot_force)
-        R = np.array(self._pb.getMatrixFromQuaternion(self._foot_quat)).reshape(3, 3)
-        r = -(R @ self._ft_offset)  # from the sensor origin to the tip, Sigma_0
-        return np.concatenate([f, np.cross(r, f) + np.asarray(couple)])
+            return (fx, fy, fz, tx, ty, tz)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = self._pb.getMatrixFromQuaternion(self._foot_quat)
+        ox, oy, oz = self._ft_offset_l
+        rx = -(r00 * ox + r01 * oy + r02 * oz)
+        ry = -(r10 * ox + r11 * oy + r12 * oz)
+        rz = -(r20 * ox + r21 * oy + r22 * oz)
+        return (fx, fy, fz, tx + ry * fz - rz * fy, ty + rz * fx - rx * fz, tz + rx * fy - ry * fx)
 
     def ankle_couple(self) -> tuple[float, float, float]:
         """The couple T [Nm, Sigma_0] the foot's ankle applied to the pedal in
@@ -472,7 +485,7 @@ class Twin:
         key = self._steps if self.ft.noisy else -1
         version = self._wrench_version + (self.ft.version << 32)
         if cache is None or cache[0] != key or cache[1] != version:
-            cache = (key, version, self.ft.measure(self._true()))
+            cache = (key, version, self.ft.measure(self._true_values()))
             self._wrench_cache = cache
         elif CHECK_CACHES and not self.ft.noisy:  # a noisy reading draws a new sample: nothing to compare
             check_cache("Twin.wrench", cache[2], self.ft.measure(self._true_now()))
