@@ -9,9 +9,13 @@ and yaw joints hang under gravity (they end on their stops, as on the real
 prototype), the foot rests on the pedal with a constant 5 N push.
 
 Rows: the raw :class:`~footpad.sim.twin.Twin` (apply + step: the physics
-floor, the baseline of the ratio column), one platform (every platform is
-supervised: ``footpad.open``'s only kind) and a left/right pair (against
-two raw twins).  Columns: median and p99 wall time per cycle (each cycle
+floor, the baseline of the ratio column); two reference rows that split
+what lies above it: the raw twin plus one :class:`~footpad.state.PlatformState`
+built from its plain lists per cycle (the least any Python ``read()`` must
+do: no sensing model, no supervisor), and the simulated device (the twin
+with its encoders, velocity estimate, F/T model and limit switches, no
+platform layer); then one platform (every platform is supervised:
+``footpad.open``'s only kind) and a left/right pair (against two raw twins).  Columns: median and p99 wall time per cycle (each cycle
 timed on its own), the real-time factor ``simulated time / wall time`` over
 the whole run, the same over this process's CPU time (what the machine
 would give without the other processes sharing it), period / median cycle,
@@ -86,7 +90,45 @@ def main(argv: list[str] | None = None) -> int:
         twin.step()
 
     rows.append(("Twin: apply_effort + step", *_run(twin_cycle, n), None))
+
+    # -- the same twin + a PlatformState built from its lists: what any Python ------------
+    # implementation of read() must at least do (no sensing model, no supervisor)
+    from footpad.model.kinematics import tip_position_scalar
+    from footpad.state import Mode, PlatformState
+
+    geometry = twin.spec.geometry
+    no_switches = [False] * 5
+
+    def floor_cycle() -> None:
+        q = twin._ql
+        s = PlatformState(t=twin.t, seq=twin.steps, q=np.array(q), dq=np.array(twin._dq_l),
+                          tip=np.array(tip_position_scalar(q, geometry)), wrench=np.zeros(6),
+                          effort=np.array(twin._applied_l), effort_requested=np.zeros(5),
+                          limit_switches=np.array(no_switches), homed=np.ones(5, dtype=bool), mode=Mode.ENABLED)
+        twin.apply_effort(_pd(centre, s.q))
+        twin.step()
+
+    rows.append(("floor: Twin + a PlatformState per cycle", *_run(floor_cycle, n), None))
     twin.close()
+
+    # -- the simulated device: the twin with its sensing, no platform layer -------------
+    from footpad.sim.sensors import JointSensors
+
+    dev = Twin(footpad.PlatformSpec.paper("right"), dt=DT)
+    dev.foot.push([0.0, 0.0, -5.0])
+    sensors = JointSensors(dev.spec, dev.q, DT)
+
+    def device_cycle() -> None:
+        q = sensors.measured()
+        sensors.velocity()
+        dev.wrench()
+        dev.limit_switches()
+        dev.apply_effort(_pd(centre, q))
+        dev.step()
+        sensors.sample(dev.joint_positions())
+
+    rows.append(("Twin + encoders, velocity, F/T, switches", *_run(device_cycle, n), None))
+    dev.close()
 
     # -- one platform (supervised) -------------------------------------------------
     p = footpad.open("sim://right?homed=1")
@@ -134,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
             failed = True
         twins = 2 if label.startswith("pair") else 1
         vs = med / (twins * physics)
-        if k and vs > 1.3:
+        if goal and vs > 1.3:  # the supervised rows (the reference rows have no goal)
             failed = True
         print(f"{label:<40} {med * 1e6:>6.1f} us {p99 * 1e6:>6.1f} us {rtf:>8.1f}x {rtf_cpu:>7.1f}x"
               f" {DT / med:>7.1f}x {vs:>7.2f}x {g:>5} {ratio:>9}")

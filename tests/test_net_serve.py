@@ -617,3 +617,21 @@ def test_priority_option_sets_fifo_while_serving_and_restores_it() -> None:
     assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
     with pytest.raises(FootpadError, match="priority"):
         ServeOptions(priority=1)
+
+
+@pytest.mark.parametrize("nice", [5, 0])
+def test_the_network_process_runs_at_a_lower_priority(nice: int) -> None:
+    """``ServeOptions.network_nice`` (default 5): every thread of the network process (DDS's
+    included: they start after it) is that much nicer than the device loop; 0 keeps ours."""
+    from footpad.errors import FootpadError
+
+    ours = os.getpriority(os.PRIO_PROCESS, 0)
+    expected = min(19, ours + nice)
+    with served("sim://right?homed=1", network_nice=nice) as (_p, server):
+        tids = os.listdir(f"/proc/{server.child_pid}/task")
+        assert len(tids) > 1  # the DDS threads
+        assert {os.getpriority(os.PRIO_PROCESS, int(t)) for t in tids} == {expected}
+    assert os.getpriority(os.PRIO_PROCESS, 0) == ours
+    for bad in (-1, 20, 2.5):
+        with pytest.raises(FootpadError, match="network_nice"):
+            ServeOptions(network_nice=bad)  # type: ignore[arg-type]

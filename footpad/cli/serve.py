@@ -44,6 +44,9 @@ def serve(
     priority: Optional[int] = typer.Option(None, "--priority", min=2, max=99,
                                            help="Opt-in: SCHED_FIFO priority for the device loop (the network "
                                                 "process one less); needs root or CAP_SYS_NICE."),
+    network_nice: int = typer.Option(5, "--network-nice", min=0, max=19,
+                                     help="Nice increment of the network process (no privilege needed): "
+                                          "on a busy machine the device loop gets the CPU first."),
     setup_file: Optional[Path] = config_option(_CONFIG_EFFECT),
     foxglove: bool = typer.Option(False, "--foxglove", help="Also serve a Foxglove live view of the served "
                                                             "platforms (WebSocket; docs/foxglove.md)."),
@@ -85,7 +88,8 @@ def serve(
             namespace = namespace.format(side=plats[0].spec.side)
         with contextlib.ExitStack() as views, \
                 Server(plats if len(plats) > 1 else plats[0], namespace,
-                       options=ServeOptions(rate=rate, lockstep=lockstep, priority=priority), network=config) as server:
+                       options=ServeOptions(rate=rate, lockstep=lockstep, priority=priority,
+                                            network_nice=network_nice), network=config) as server:
             if foxglove:
                 from footpad.tools.live_view import LiveView
 

@@ -387,10 +387,28 @@ def main(argv: list[str] | None = None) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the device loop's to handle; we end on its EOF
     control = Connection(int(args[0]))
     try:
-        ports, handles, network, diag_period = control.recv()
+        ports, handles, network, diag_period, nice = control.recv()
     except EOFError:
         return
+    if nice:
+        lower_priority(nice)  # before DDS starts: its threads inherit it (ServeOptions.network_nice)
     run(ports, handles, control, network, diag_period)
+
+
+def lower_priority(increment: int) -> None:
+    """Make every thread of this process ``increment`` nicer (Linux: nice is per thread, and
+    threads started at import, e.g. a BLAS pool, would keep the old value); threads started
+    afterwards inherit it.  Elsewhere: ``os.nice`` for the calling thread."""
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:  # pragma: no cover - not Linux
+        os.nice(increment)
+        return
+    for tid in tids:
+        try:
+            os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + increment))
+        except OSError:  # pragma: no cover - the thread just ended
+            pass
 
 
 __all__ = ["PortSpec", "SERVICES", "main", "run"]

@@ -69,7 +69,11 @@ class ServeOptions:
     to come up.  ``priority`` (opt-in, Linux, root or CAP_SYS_NICE): run the
     device loop's thread under ``SCHED_FIFO`` at this priority (2..99) and
     every thread of the network process one below, while serving (restored
-    on :meth:`Server.close`); None (default): the ordinary scheduler."""
+    on :meth:`Server.close`); None (default): the ordinary scheduler.
+    ``network_nice`` (0..19, default 5): the network process lowers its own
+    scheduling priority by this nice increment before it starts DDS (every
+    thread it creates inherits it; no privilege needed), so on a busy
+    machine the device loop gets the CPU first; 0 keeps the device loop's."""
 
     rate: float | None = None
     command_timeout: float = 0.05
@@ -79,6 +83,7 @@ class ServeOptions:
     start_timeout: float = 30.0
     record_stamps: bool = False  #: keep published stamps and hop times (benchmarks: loss, per-hop latency)
     priority: int | None = None
+    network_nice: int = 5
 
     def __post_init__(self) -> None:
         if self.rate is not None and not self.rate > 0:
@@ -88,6 +93,8 @@ class ServeOptions:
         if self.priority is not None and not 2 <= self.priority <= 99:
             raise FootpadError(f"priority must be 2..99 (SCHED_FIFO; the network process gets one less), "
                                f"got {self.priority!r}")
+        if type(self.network_nice) is not int or not 0 <= self.network_nice <= 19:
+            raise FootpadError(f"network_nice must be an integer 0..19 (a nice increment), got {self.network_nice!r}")
 
 
 @dataclass(frozen=True)
@@ -218,7 +225,7 @@ class Server:
         finally:
             os.close(child_fd)
         parent.send(([s.port for s in self._served], [s.channel.handles() for s in self._served], self.network,
-                     self.options.diag_period))
+                     self.options.diag_period, self.options.network_nice))
         if not parent.poll(self.options.start_timeout):
             self.close()
             raise NetworkError(f"the network process did not start within {self.options.start_timeout:.0f} s")
