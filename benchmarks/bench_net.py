@@ -41,7 +41,11 @@ control computer: the device loop at N and its network process at N - 1 (``Serve
 demo's processes) at N.  Off by default; report
 figures with and without it.
 
-Usage: ``python benchmarks/bench_net.py [--quick] [--seconds S] [--priority N]`` (default 60 s;
+``--network-nice N`` (default 5, :class:`~footpad.net.ServeOptions`' default): the served platform's
+network process runs N nicer than the device loop; 0 for the same priority (the split demo's feet
+process always uses the default).
+
+Usage: ``python benchmarks/bench_net.py [--quick] [--seconds S] [--priority N] [--network-nice N]`` (default 60 s;
 --quick: 5 s, a 2 s freeze, the demo's first two phases at --duration 0.5).
 """
 
@@ -112,7 +116,7 @@ def set_fifo(pid: int, priority: int) -> None:
             pass
 
 
-def serve_run(seconds: float, freeze: float, priority: int | None = None) -> dict:
+def serve_run(seconds: float, freeze: float, priority: int | None = None, network_nice: int = 5) -> dict:
     import footpad
     from footpad.net import NetworkConfig, ServeOptions, Server
     from footpad.sim.foot import FootParams
@@ -124,7 +128,7 @@ def serve_run(seconds: float, freeze: float, priority: int | None = None) -> dic
     x0 = p.read().tip.copy()
     p.foot.track(lambda t: x0)
     server = Server(p, network=NetworkConfig(domain=domain),
-                    options=ServeOptions(record_stamps=True, priority=priority),
+                    options=ServeOptions(record_stamps=True, priority=priority, network_nice=network_nice),
                     pre_step={"/footpad/right": SoleHold(p)})
     server.start()
     p.enable()
@@ -224,15 +228,18 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=None)
     ap.add_argument("--priority", type=int, default=None, metavar="N",
                     help="opt-in: SCHED_FIFO priority N (3..99) for this benchmark and its processes")
+    ap.add_argument("--network-nice", type=int, default=5, metavar="N",
+                    help="the served platform's ServeOptions.network_nice (default 5, the default; 0 for the "
+                         "network process at the device loop's priority)")
     args = ap.parse_args()
-    extra = ""
+    extra = f"network process nice +{args.network_nice}"
     if args.priority is not None:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.priority))  # inherited by the children
-        extra = f"SCHED_FIFO {args.priority}"
+        extra += f", SCHED_FIFO {args.priority}"
     seconds = args.seconds if args.seconds is not None else (5.0 if args.quick else 60.0)
     freeze = 2.0 if args.quick else 5.0
     print(run_header("footpad network benchmark (loopback)", args.quick, extra))
-    r = serve_run(seconds, freeze, args.priority)
+    r = serve_run(seconds, freeze, args.priority, args.network_nice)
     ms = 1e3
     lat, force = r["latency"] * ms, r["force"] * ms
     wa, wb = p99(r["work_a"]) * 1e6, p99(r["work_b"]) * 1e6

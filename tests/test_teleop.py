@@ -31,6 +31,33 @@ vec3 = st.tuples(finite, finite, finite).map(np.array)
 # ------------------------------------------------------------------ mapping
 
 
+_quaternions = st.tuples(finite, finite, finite, finite).filter(lambda v: sum(x * x for x in v) > 1e-2)
+_scales = st.tuples(*[st.floats(0.05, 20.0) | st.floats(-20.0, -0.05)] * 3)
+
+
+def _rotation_of(quat: tuple[float, float, float, float]) -> np.ndarray:
+    w, x, y, z = np.asarray(quat) / np.linalg.norm(quat)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+@settings(max_examples=300, deadline=None)
+@given(_quaternions, _scales, vec3, vec3, vec3)
+def test_upsilon_inverse_of_one_point_is_the_matrix_inverse(quat, scale, p0, r0, x) -> None:  # type: ignore[no-untyped-def]
+    """The one-point path (Cramer's rule on floats) agrees with ``M^-1`` from numpy (the
+    (N, 3) path, and an independent ``np.linalg.solve``), and undoes the map."""
+    up = Upsilon(rotation=_rotation_of(quat), scale=np.array(scale), platform_origin=p0, robot_origin=r0)
+    one = up.inverse(x)
+    assert one.shape == (3,)
+    many = up.inverse(np.array([x, x]))
+    ref = np.linalg.solve(up.matrix, x - r0) + p0
+    tol = 1e-12 * (1.0 + np.abs(ref).max() + np.abs(x - r0).max() / min(abs(v) for v in scale))
+    np.testing.assert_allclose(one, ref, rtol=0, atol=tol)
+    np.testing.assert_allclose(many[1], ref, rtol=0, atol=tol)
+    np.testing.assert_allclose(up(one), x, rtol=0, atol=1e-11 * (1.0 + np.abs(x).max() + np.abs(r0).max()))
+
+
 def test_paper_preset_scales_position_by_five_and_z_force_by_a_fifth() -> None:
     tf = paper_preset("right", platform_origin=(0.01, 0.3, 0.28), robot_origin=(0.5, -0.3, 0.3))
     # platform +x (lateral) by 2 cm -> robot -y by 10 cm; +y (forward) 1 cm -> robot +x 5 cm; z 1 cm -> 5 cm

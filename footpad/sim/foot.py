@@ -88,6 +88,7 @@ class FootParams:
 
 
 Vec = tuple[float, float, float]
+_F64 = np.dtype(np.float64)
 
 
 def _script(value: Script, what: str) -> Callable[[float], Vec]:
@@ -98,7 +99,11 @@ def _script(value: Script, what: str) -> Callable[[float], Vec]:
 
         def call(t: float) -> Vec:
             try:
-                x, y, z = (float(v) for v in np.asarray(fn(t), dtype=float).reshape(3))
+                r = fn(t)
+                if type(r) is np.ndarray and r.shape == (3,) and r.dtype == _F64:  # the usual: no conversion
+                    x, y, z = r.tolist()
+                else:
+                    x, y, z = (float(v) for v in np.asarray(r, dtype=float).reshape(3))
             except (TypeError, ValueError):
                 raise CommandError(f"foot {what} script at t={t:.4f} s did not return 3 numbers") from None
             if not (isfinite(x) and isfinite(y) and isfinite(z)):

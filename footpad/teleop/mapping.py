@@ -61,6 +61,22 @@ def _dot3(a: list[float], b: list[float]) -> float:
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
+def _solve3(m: list[list[float]], b: list[float]) -> list[float]:
+    """``x`` with ``m x = b`` for a 3x3 ``m`` (rows) by Cramer's rule; ``m`` must be invertible
+    (an Upsilon's ``R diag(s)`` is: a rotation and non-zero scales)."""
+    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = m
+    k0 = b1 * c2 - b2 * c1
+    k1 = b2 * c0 - b0 * c2
+    k2 = b0 * c1 - b1 * c0
+    det = a0 * k0 + a1 * k1 + a2 * k2
+    x0, x1, x2 = b
+    # the columns of m replaced by b, one at a time
+    d0 = x0 * k0 + a1 * (b2 * x2 - x1 * c2) + a2 * (x1 * c1 - b1 * x2)
+    d1 = a0 * (x1 * c2 - b2 * x2) + x0 * k1 + a2 * (b0 * x2 - x1 * c0)
+    d2 = a0 * (b1 * x2 - x1 * c1) + a1 * (x1 * c0 - b0 * x2) + x0 * k2
+    return [d0 / det, d1 / det, d2 / det]
+
+
 def _rows(rotation: NDArray[np.float64], scale: NDArray[np.float64]) -> list[list[float]]:
     """Rows of ``R diag(scale)`` as float lists (``M_ij = R_ij s_j``)."""
     s = scale.tolist()
@@ -106,8 +122,12 @@ class Upsilon:
         return np.asarray(v_platform, dtype=float) @ self.matrix.T
 
     def inverse(self, x_robot: ArrayLike) -> NDArray[np.float64]:
-        """Pedal-tip position [m] that maps to the robot point ``x_robot`` [m]."""
+        """Pedal-tip position [m] that maps to the robot point ``x_robot`` [m] ((3,) or (N, 3))."""
         x = np.asarray(x_robot, dtype=float)
+        if x.shape == (3,):  # one point (the scripted foot's per-step path): Cramer's rule on plain floats
+            d = [a - b for a, b in zip(x.tolist(), self.robot_origin.tolist())]
+            u = _solve3(_rows(self.rotation, self.scale), d)
+            return np.array([a + b for a, b in zip(u, self.platform_origin.tolist())])
         return (x - self.robot_origin) @ np.linalg.inv(self.matrix).T + self.platform_origin
 
 
