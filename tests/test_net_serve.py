@@ -635,3 +635,36 @@ def test_the_network_process_runs_at_a_lower_priority(nice: int) -> None:
     for bad in (-1, 20, 2.5):
         with pytest.raises(FootpadError, match="network_nice"):
             ServeOptions(network_nice=bad)  # type: ignore[arg-type]
+
+
+def test_lockstep_serving_hooks_the_platform_only_while_a_procedure_runs() -> None:
+    """Lockstep serving does the cycle hook's work once per ``lockstep_cmd`` (one state per
+    command, the twin's one decision per period); while a service's procedure blocks the loop
+    (home, center) the hook is on, so a remote e-stop still acts within one period."""
+    import time as _time
+
+    from footpad.net.shm import ESTOP
+    from footpad.state import FaultCode
+
+    p = footpad.open("sim://right")  # not homed: the home service runs the procedure
+    seen: dict[str, Any] = {}
+    with p, Server(p, options=ServeOptions(lockstep=True), network=NetworkConfig(domain=DOMAIN)) as server:
+        assert p._hooks == []
+        served = server._served[0]
+        real_step = p.step
+
+        def step_with_remote_estop() -> None:  # the procedure's 50th period: an e-stop arrives
+            seen["steps"] = seen.get("steps", 0) + 1
+            if seen["steps"] == 50:
+                seen["hooks"] = len(p._hooks)
+                served.channel.commands.write((ESTOP, 0, _time.monotonic(), 0.0, 0.0, 0, 0, 0, 0, 0, 0))
+            real_step()
+            if seen["steps"] == 50:
+                seen["faults_after_one_period"] = [f.code for f in p.faults]
+
+        p.step = step_with_remote_estop  # type: ignore[method-assign]
+        ok, text = server._execute(served, "home")
+        assert seen["hooks"] == 1
+        assert FaultCode.ESTOP in seen["faults_after_one_period"]
+        assert not ok and "fault" in text.lower(), text  # the procedure ended on the e-stop
+        assert p._hooks == []

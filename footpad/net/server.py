@@ -28,6 +28,7 @@ Example::
 
 from __future__ import annotations
 
+import contextlib
 import os
 import select
 import signal
@@ -39,7 +40,7 @@ import time
 from collections import deque
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Iterator, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -241,9 +242,10 @@ class Server:
         if self.options.priority is not None:
             self._set_priority(self.options.priority)
         for s in self._served:
-            hook = self._make_hook(s)
-            s.platform.add_cycle_hook(hook)
-            self._hooks.append((s.platform, hook))
+            if not self.options.lockstep:  # lockstep: _lockstep() does the hook's work once per command
+                hook = self._make_hook(s)
+                s.platform.add_cycle_hook(hook)
+                self._hooks.append((s.platform, hook))
             self._post_status(s, s.platform.read(), force=True)
         return self
 
@@ -460,11 +462,13 @@ class Server:
         s.holding_zero = False
         try:
             if svc == "home":
-                report = p.home()
+                with self._hooked(s):
+                    report = p.home()
                 return True, f"homed ({getattr(report, 'duration', float('nan')):.2f} s)" \
                     if hasattr(report, "duration") else "homed"
             if svc == "center":
-                p.center(enable=True)
+                with self._hooked(s):
+                    p.center(enable=True)
                 return True, ("centered and enabled, holding the centre: command within "
                               f"{p.safety_config.watchdog_period:g} s")
             if svc == "enable":
@@ -483,6 +487,20 @@ class Server:
         except FootpadError as exc:
             return False, f"{type(exc).__name__}: {exc}"
         return False, f"unknown service {svc!r}"
+
+    @contextlib.contextmanager
+    def _hooked(self, s: _Served) -> Iterator[None]:
+        """While a procedure blocks the loop: the cycle hook on ``s`` (remote e-stops act
+        every cycle), also in lockstep serving, which otherwise runs without one."""
+        if not self.options.lockstep:
+            yield  # the hook is on for good
+            return
+        hook = self._make_hook(s)
+        s.platform.add_cycle_hook(hook)
+        try:
+            yield
+        finally:
+            s.platform.remove_cycle_hook(hook)
 
     def step(self) -> None:
         """One device cycle of every platform: :meth:`poll`, then step
@@ -553,7 +571,9 @@ class Server:
                     if s.pre_step is not None:
                         s.pre_step(p)
                     p.step()
-                st = s.last_state if s.last_state is not None else p.read()
+                st = p.read()  # no cycle hook in lockstep: one state per command, not per period
+                s.last_state = st
+                self._post_status(s, st)
                 s.channel.state.write(_record(st, st.t))
                 s.channel.state_bell.ring()
         if not busy:
