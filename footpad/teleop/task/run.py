@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import time
 from typing import Any, Callable
 
@@ -154,7 +156,6 @@ class RobotFT:
 
     def read(self) -> Any:
         import numpy as np
-        from dataclasses import replace
 
         a = self._arm.read()
         if self._held is None or a.t >= self._next - 1e-9:
@@ -169,7 +170,9 @@ class RobotFT:
                 x = y
             self._held = x
             self._next = (a.t if self._next < 0 else self._next) + 1.0 / self.config.rate
-        return replace(a, wrench=self._held.copy())
+        out = copy.copy(a)  # the arm's state, with the pipeline's wrench (the arm's own object untouched)
+        out.wrench = self._held.copy()
+        return out
 
 
 def _fresh(cfg: DSImpedanceConfig) -> DSImpedanceConfig:
