@@ -145,3 +145,21 @@ def test_each_sample_is_read_from_the_device_once() -> None:
         assert counts["deferred"][0] == 50
         assert counts["reference"][0] == 100
         assert counts["deferred"][1] == counts["reference"][1]
+
+
+def test_command_force_uses_the_waiting_sample() -> None:
+    """After a step the new sample waits unread; ``force_to_effort`` / ``command_force`` without
+    ``q`` must still use it (not the sample before the step)."""
+    with footpad.open(URL) as p:
+        p.enable()
+        p.command_effort([20.0, -20.0, 0.5, 0.0, 0.0])
+        for _ in range(30):
+            p.step()  # the twin moves: consecutive samples differ
+        p.command_effort([20.0, -20.0, 0.5, 0.0, 0.0])
+        p.step()
+        assert p._sample_waiting
+        before = list(p._newest_lists[0])  # the sample before this step
+        tau = p.force_to_effort([1.0, 2.0, -3.0])
+        now = p.read().q
+        assert now.tolist() != before
+        np.testing.assert_array_equal(tau, p.force_to_effort([1.0, 2.0, -3.0], q=now))
