@@ -695,12 +695,17 @@ class Platform(abc.ABC):
             self._decide(None)
 
     def _ensure_sample(self) -> None:
-        """The newest sample ingested (a deferred cycle's waiting sample, or a
-        first reading), under the lock: before anything reads :attr:`_newest`."""
-        if self._sample_waiting or self._newest is None:
+        """The newest sample ingested, under the lock, before anything reads
+        :attr:`_newest`: a deferred cycle's waiting sample (its decision still
+        waits, as after a :meth:`read`), or a first reading (decided at once,
+        as :meth:`read` does)."""
+        if self._sample_waiting:
             self._ingest(self._read_device())
             self._undecided = True
             self._check_pending()
+        elif self._newest is None:
+            self._ingest(self._read_device())
+            self._decide(None)
 
     def step(self) -> None:
         """Wait for the next control period (wall clock).  Lockstep backends

@@ -175,6 +175,21 @@ def test_force_to_effort_uses_the_sample_not_a_state_the_user_changed():
         assert np.array_equal(before, expected) and np.array_equal(after, before)
 
 
+def test_force_to_effort_before_any_read_takes_and_decides_the_first_sample():
+    """On a platform that has seen no sample yet, ``force_to_effort`` without ``q`` reads the
+    device (the configuration it maps through is the device's) and decides on it at once,
+    as a first :meth:`read` does; a closed platform refuses."""
+    p = Recorder()
+    p.q = np.array([0.01, -0.02, 0.3, 0.1, -0.1])
+    assert p.decision is None
+    tau = p.force_to_effort([1.0, 2.0, 3.0], gravity=False)
+    np.testing.assert_allclose(tau, p.force_to_effort([1.0, 2.0, 3.0], gravity=False, q=p.q))
+    assert p.decision is not None  # decided at once (zero while idle)
+    p.close()
+    with pytest.raises(StateError, match="closed"):
+        p.force_to_effort([1.0, 2.0, 3.0])
+
+
 def test_command_force_gravity_holds_the_five_dof_pedal():
     """command_force(0) = gravity compensation: on an all-motorised twin the
     pedal stays still (1e-4) for 0.5 s; the physics, not the formula, is checked."""
