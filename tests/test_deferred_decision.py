@@ -147,6 +147,46 @@ def test_each_sample_is_read_from_the_device_once() -> None:
         assert counts["deferred"][1] == counts["reference"][1]
 
 
+def test_one_decision_per_cycle_and_it_waits_for_the_command() -> None:
+    """``read / command / step``: the deferred twin decides once per cycle (at the command;
+    the read only checks), the reference twice (at the step and at the command)."""
+    deferred, reference = _pair()
+    with deferred, reference:
+        counts = {}
+        for name, p in (("deferred", deferred), ("reference", reference)):
+            sup = p._supervisor
+            inner = sup.decide
+            calls = [0]
+
+            def counting(*args: Any, inner: Any = inner, calls: list[int] = calls) -> Any:
+                calls[0] += 1
+                return inner(*args)
+
+            sup.decide = counting  # type: ignore[method-assign]
+            p.enable()
+            calls[0] = 0
+            for k in range(40):
+                p.read()
+                p.command_effort([0.5 * np.sin(0.1 * k), 0.0, 0.0, 0.0, 0.0])
+                p.step()
+            counts[name] = calls[0]
+        assert counts == {"deferred": 40, "reference": 80}
+
+
+def test_a_sample_read_by_command_force_alone_is_decided_before_the_physics_moves() -> None:
+    """``force_to_effort`` reads the waiting sample but commands nothing: its decision still
+    waits, and the next step makes it on that sample before the plant moves."""
+    with footpad.open(URL) as p:
+        p.enable()
+        p.command_effort([2.0, 0.0, 0.0, 0.0, 0.0])
+        p.step()
+        t_sample = p.clock()
+        p.force_to_effort([1.0, 0.0, 0.0])
+        assert not p._sample_waiting and p.decision is not None and p.decision.t < t_sample
+        p.step()
+        assert p.decision.t == pytest.approx(t_sample)
+
+
 def test_command_force_uses_the_waiting_sample() -> None:
     """After a step the new sample waits unread; ``force_to_effort`` / ``command_force`` without
     ``q`` must still use it (not the sample before the step)."""

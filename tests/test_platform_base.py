@@ -181,7 +181,7 @@ def test_force_to_effort_before_any_read_takes_and_decides_the_first_sample():
     as a first :meth:`read` does; a closed platform refuses."""
     p = Recorder()
     p.q = np.array([0.01, -0.02, 0.3, 0.1, -0.1])
-    assert p.decision is None
+    assert p.decision is None and p.last_state is None
     tau = p.force_to_effort([1.0, 2.0, 3.0], gravity=False)
     np.testing.assert_allclose(tau, p.force_to_effort([1.0, 2.0, 3.0], gravity=False, q=p.q))
     assert p.decision is not None  # decided at once (zero while idle)
