@@ -100,10 +100,10 @@ def main(argv: list[str] | None = None) -> int:
     no_switches = [False] * 5
 
     def floor_cycle() -> None:
-        q = twin._ql
-        s = PlatformState(t=twin.t, seq=twin.steps, q=np.array(q), dq=np.array(twin._dq_l),
+        q = twin.joint_positions()
+        s = PlatformState(t=twin.t, seq=twin.steps, q=np.array(q), dq=twin.dq,
                           tip=np.array(tip_position_scalar(q, geometry)), wrench=np.zeros(6),
-                          effort=np.array(twin._applied_l), effort_requested=np.zeros(5),
+                          effort=twin.effort, effort_requested=np.zeros(5),
                           limit_switches=np.array(no_switches), homed=np.ones(5, dtype=bool), mode=Mode.ENABLED)
         twin.apply_effort(_pd(centre, s.q))
         twin.step()

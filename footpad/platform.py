@@ -440,13 +440,7 @@ class Platform(abc.ABC):
     def _read_locked(self) -> PlatformState:
         dev = self._read_device()
         if dev.fresh or self._newest is None:
-            waiting = self._sample_waiting
-            self._ingest(dev)
-            if waiting:  # a deferred cycle's sample (see _cycle): its decision still waits
-                self._undecided = True
-                self._check_pending()
-            else:
-                self._decide(None)
+            self._take_sample(dev)
         else:
             self._take_faults(dev)  # a repeated sample can still carry a fault (a link that just failed)
             if self._undecided:
@@ -696,15 +690,20 @@ class Platform(abc.ABC):
 
     def _ensure_sample(self) -> None:
         """The newest sample ingested, under the lock, before anything reads
-        :attr:`_newest`: a deferred cycle's waiting sample (its decision still
-        waits, as after a :meth:`read`), or a first reading (decided at once,
-        as :meth:`read` does)."""
-        if self._sample_waiting:
-            self._ingest(self._read_device())
+        :attr:`_newest` (as :meth:`read` takes it, see :meth:`_take_sample`)."""
+        if self._sample_waiting or self._newest is None:
+            self._take_sample(self._read_device())
+
+    def _take_sample(self, dev: DeviceReading) -> None:
+        """Ingest a new reading: a deferred cycle's waiting sample keeps its
+        decision waiting (its latching checks run now, see :meth:`_cycle`);
+        any other new sample is decided on at once."""
+        waiting = self._sample_waiting
+        self._ingest(dev)
+        if waiting:
             self._undecided = True
             self._check_pending()
-        elif self._newest is None:
-            self._ingest(self._read_device())
+        else:
             self._decide(None)
 
     def step(self) -> None:
