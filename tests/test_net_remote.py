@@ -117,3 +117,47 @@ def test_footpad_serve_command_publishes_and_stops_on_ctrl_c(domain: int) -> Non
         _, err = proc.communicate(timeout=20)
     assert proc.returncode == 130, err
     assert "serving sim://right?homed=1 as /footpad/right" in err and "interrupted" in err
+
+
+def test_call_ledger_runs_a_request_once_and_answers_its_repeats() -> None:
+    from footpad.net.commands import CallLedger
+
+    calls = CallLedger()
+    assert calls.take("home", 7, 1) == (True, None)  # new: run it
+    assert calls.take("home", 7, 1) == (False, None)  # the client repeated it while it runs: nothing
+    calls.answered("home", 7, 1, True, "homed")
+    assert calls.take("home", 7, 1) == (False, (True, "homed"))  # repeated after the reply: the reply again
+    assert calls.take("home", 7, 2) == (True, None)  # the client's next call
+    assert calls.take("home", 8, 2) == (True, None)  # another client
+    assert calls.take("enable", 7, 2) == (True, None)  # another service
+    calls.answered("home", 7, 1, False, "stale")  # a reply for a request no longer the newest: not kept
+    assert calls.take("home", 7, 2) == (False, None)
+
+
+def test_a_repeated_service_request_runs_once_and_is_answered_again(served_twin: tuple[Any, Server],
+                                                                   domain: int) -> None:
+    """A client that hears no reply sends the same request again (DDS can lose the request or the
+    reply right after discovery): footpad serve runs it once (one e-stop) and answers each repeat."""
+    from footpad.net import msgs
+    from footpad.net.cdr import decode
+    from footpad.net.client import PlatformClient
+
+    p, server = served_twin
+    client = PlatformClient("/footpad/right", NetworkConfig(domain=domain))
+    try:
+        assert client.wait_joint_state(30)
+        ok, _ = client.call("estop", 10)
+        assert ok and server.stats()[0]["estops"] == 1
+        w, r = client._svc["estop"]
+        for _ in range(2):  # the same guid and seq again, twice
+            w.write(msgs.TriggerRequest(client._guid, client._seq, 0))
+        replies: list[Any] = []
+        deadline = time.monotonic() + 10
+        while len(replies) < 2 and time.monotonic() < deadline:
+            replies += [decode(msgs.TriggerResponse, d) for d, _ in r.take(16)]
+            time.sleep(0.01)
+        assert [(m.guid, m.seq, m.success) for m in replies] == [(client._guid, client._seq, True)] * 2
+        time.sleep(0.2)
+        assert server.stats()[0]["estops"] == 1  # run once
+    finally:
+        client.close()

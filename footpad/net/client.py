@@ -217,9 +217,14 @@ class PlatformClient:
         if ret < 0:
             raise NetworkError(f"{self.namespace}/lockstep_cmd: DDS write failed ({ret})")
 
-    def call(self, service: str, timeout: float = 10.0) -> tuple[bool, str]:
+    def call(self, service: str, timeout: float = 10.0, resend: float = 1.0) -> tuple[bool, str]:
         """Call the Trigger service ``ns/<service>``; ``(success, message)``.
-        NetworkError when nobody answers within ``timeout`` [s]."""
+        NetworkError when nobody answers within ``timeout`` [s].  Without a
+        reply after ``resend`` [s] the same request (same sequence number) is
+        sent again, then every ``resend``: right after discovery DDS can lose
+        the request or the reply (their topics match independently); footpad
+        serve runs a request once however often it comes and answers a repeat
+        with the stored reply."""
         if service not in self._svc:
             rq, rr = service_topics(ros_name(self.namespace, service))
             w = self.node.writer(rq, msgs.TriggerRequest)
@@ -229,9 +234,14 @@ class PlatformClient:
         w, r = self._svc[service]
         self._seq += 1
         seq = self._seq
-        w.write(msgs.TriggerRequest(self._guid, seq, 0))
-        deadline = time.monotonic() + timeout
+        request = msgs.TriggerRequest(self._guid, seq, 0)
+        w.write(request)
+        now = time.monotonic()
+        deadline, next_send = now + timeout, now + resend
         while time.monotonic() < deadline:
+            if time.monotonic() >= next_send:
+                w.write(request)  # the same request again (see the docstring)
+                next_send += resend
             for data, _info in r.take(16):
                 try:
                     rep = cdr.decode(msgs.TriggerResponse, data)

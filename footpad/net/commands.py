@@ -14,6 +14,7 @@ Range checks here are sanity bounds against garbage (``max_force`` [N],
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -117,5 +118,38 @@ def parse_trigger(data: bytes) -> tuple[int, int]:
     return m.guid, m.seq
 
 
-__all__ = ["COMMAND_SIZE", "InboxStats", "MAX_EFFORT", "MAX_FORCE", "MAX_STEPS", "Refused", "TopicStats",
-           "parse_effort", "parse_force", "parse_lockstep", "parse_trigger"]
+class CallLedger:
+    """The service requests a server has taken, one per ``(service, client guid)``.
+
+    A service's request and reply topics are matched by DDS independently, so
+    right after discovery one of the two samples can be lost; a client that
+    hears no reply sends the *same* request again (same guid and sequence
+    number).  :meth:`take` tells a new request, which runs, from such a
+    repeat, which must not run twice (a second home, a second e-stop): its
+    stored reply is sent again, or nothing while it still runs.  Thread-safe
+    (requests arrive on DDS's listener thread, replies on the network loop)."""
+
+    def __init__(self) -> None:
+        self._calls: dict[tuple[str, int], tuple[int, tuple[bool, str] | None]] = {}
+        self._lock = threading.Lock()
+
+    def take(self, service: str, guid: int, seq: int) -> tuple[bool, tuple[bool, str] | None]:
+        """``(True, None)`` for a new request (run it); ``(False, reply)`` for a repeat:
+        ``reply`` the ``(success, message)`` to send again, None while the request runs."""
+        with self._lock:
+            known = self._calls.get((service, guid))
+            if known is not None and known[0] == seq:
+                return False, known[1]
+            self._calls[(service, guid)] = (seq, None)
+            return True, None
+
+    def answered(self, service: str, guid: int, seq: int, ok: bool, message: str) -> None:
+        """Keep the reply of a taken request (for a repeat that comes after it)."""
+        with self._lock:
+            known = self._calls.get((service, guid))
+            if known is not None and known[0] == seq:
+                self._calls[(service, guid)] = (seq, (bool(ok), message))
+
+
+__all__ = ["COMMAND_SIZE", "CallLedger", "InboxStats", "MAX_EFFORT", "MAX_FORCE", "MAX_STEPS", "Refused",
+           "TopicStats", "parse_effort", "parse_force", "parse_lockstep", "parse_trigger"]

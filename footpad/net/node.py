@@ -95,7 +95,7 @@ class Port:
         self._readers: list[Any] = []
         self._raw: dict[int, Any] = {}  # id(DataReader) -> RawReader, filled before any listener can fire
         self._reply_writers: dict[str, Any] = {}
-        self._pending: dict[tuple[str, int, int], Any] = {}
+        self._calls = commands.CallLedger()  # service requests taken: a client's repeat does not run again
 
         def sub(name: str, cls: type, handler: Any, *, reliable: bool = False, depth: int = 1) -> None:
             listener = Listener(on_data_available=lambda reader, h=handler, n=name: self._on_data(reader, n, h),
@@ -187,7 +187,11 @@ class Port:
     def _service(self, svc: str) -> Any:
         def handle(data: bytes) -> None:
             guid, seq = commands.parse_trigger(data)
-            self._request(svc, guid, seq, topic=False)
+            new, reply = self._calls.take(svc, guid, seq)
+            if new:
+                self._request(svc, guid, seq, topic=False)
+            elif reply is not None:  # a repeat of an answered request: its reply was lost, send it again
+                self._reply_writers[svc].write(msgs.TriggerResponse(guid, seq, *reply))
         return handle
 
     def _request(self, svc: str, guid: int, seq: int, *, topic: bool) -> None:
@@ -201,6 +205,7 @@ class Port:
         if topic:
             self.result_w.write(msgs.String(data=f"{svc}: {'ok' if ok else 'failed'}: {message}"))
         else:
+            self._calls.answered(svc, guid, seq, ok, message)
             self._reply_writers[svc].write(msgs.TriggerResponse(guid, seq, bool(ok), message))
 
     def post_stats(self) -> None:
