@@ -193,6 +193,32 @@ def test_sticky_driver_fault_needs_reset(firmware2) -> None:
             assert fw.stats.param_timeouts == 0  # the rebooted firmware's parameter requests were answered
 
 
+def test_sticky_fault_is_seen_by_the_users_read_too(firmware2) -> None:
+    """The user's ``read()`` takes the first EMERGENCY sample before the reader thread's cycle
+    does (here forced: the reader's cycles are held off, as when the user's loop has the lock
+    at that frame): it must still report the sticky fault (not only "left teleoperation",
+    after which the requested EMERGENCY would hide it) and ``clear_faults()`` must still ask
+    for ``reset=True``."""
+    with firmware2("pty") as srv:
+        fw = srv.firmware
+        with _open(srv) as p:
+            p.home()
+            p.enable()
+            time.sleep(0.2)  # the TELEOPERATION request is older than sticky_after
+            try_lock = p._try_lock
+            p._try_lock = lambda: False  # type: ignore[method-assign]  # the reader loses every race
+            try:
+                fw.driver_fault()
+                _wait(lambda: p._sample is not None and p._sample.state == EMERGENCY)
+                st = p.read()
+            finally:
+                p._try_lock = try_lock  # type: ignore[method-assign]
+            assert st.mode is Mode.FAULTED
+            assert any("RESET_UC" in f.cause for f in st.faults), st.faults
+            with pytest.raises(FaultError, match=r"reset=True"):
+                p.clear_faults()
+
+
 def test_wrong_baud_and_unknown_md5(firmware2) -> None:
     with firmware2("pty") as srv:
         t0 = time.monotonic()

@@ -225,7 +225,6 @@ class Stm32Gen2Platform(RosserialLinkPlatform):
         if self._try_lock():
             try:
                 self._telemetry_arrived()
-                self._check_sticky(t, state)
                 self._cycle()
                 self._after_cycle()
             except Exception:
@@ -233,13 +232,22 @@ class Stm32Gen2Platform(RosserialLinkPlatform):
             finally:
                 self._lock.release()
 
-    def _check_sticky(self, t: float, state: int) -> None:
+    def _sticky_fault(self, t: float, state: int) -> Fault | None:
+        """The sticky-emergency fault when the sample (arrived at ``t`` [s],
+        monotonic) is EMERGENCY although an effort state was requested more
+        than ``sticky_after`` ago: the firmware's own stop (an ESCON status
+        edge), which only an MCU reset clears.  Part of the reading, so it is
+        seen by whichever reads the sample first (the reader's cycle or the
+        user's ``read()``): the "left teleoperation" fault of the same reading
+        zeroes the effort and requests EMERGENCY, after which it could no
+        longer be told apart."""
         req = self._requested
         if self._sticky or state != EMERGENCY or req is None or req in _EFFORT_FREE:
-            return
-        if t - self._requested_at > self.sticky_after:
-            self._sticky = True
-            self.raise_fault(FaultCode.DEVICE, STICKY_CAUSE.format(req=gen2.STATE_NAMES.get(req, req)))
+            return None
+        if t - self._requested_at <= self.sticky_after:
+            return None
+        self._sticky = True
+        return Fault(FaultCode.DEVICE, STICKY_CAUSE.format(req=gen2.STATE_NAMES.get(req, req)), t)
 
     def _on_idle(self, now: float) -> None:
         if self._closing or self._sample is None or not self.session.link_up:
@@ -292,9 +300,10 @@ class Stm32Gen2Platform(RosserialLinkPlatform):
         self._read_id = s.id
         name = gen2.STATE_NAMES.get(s.state, f"unknown({s.state})")
         homed = self._actuated & self._homed
-        faults: tuple[Fault, ...] = ()
+        sticky = self._sticky_fault(s.t, s.state)
+        faults: tuple[Fault, ...] = () if sticky is None else (sticky,)
         mode = self._mode
-        if mode not in (Mode.FAULTED, Mode.CLOSED):
+        if sticky is None and mode not in (Mode.FAULTED, Mode.CLOSED):
             if s.state == HOMING:
                 self._mode, self._device_procedure = Mode.HOMING, True
             elif s.state == CENTERING:
